@@ -1,0 +1,33 @@
+find_package(GTest REQUIRED)
+
+set(TENSORHAP_TEST_DATA ${CMAKE_CURRENT_SOURCE_DIR}/data)
+
+# th_test(<name> SOURCES ... [LIBS ...] [LABELS ...]): one small binary per unit, labelled for ctest -L.
+function(th_test name)
+  cmake_parse_arguments(T "" "" "SOURCES;LIBS;LABELS" ${ARGN})
+  add_executable(${name} ${T_SOURCES})
+  target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main $<BUILD_INTERFACE:tensorhap_warnings>)
+  target_compile_definitions(${name} PRIVATE
+    TENSORHAP_TEST_DATA="${TENSORHAP_TEST_DATA}"
+    TENSORHAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    TENSORHAP_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  if(NOT T_LABELS)
+    set(T_LABELS unit)
+  endif()
+  add_test(NAME ${name} COMMAND ${name})
+  set_tests_properties(${name} PROPERTIES LABELS "${T_LABELS}")
+endfunction()
+
+add_subdirectory(unit)
+add_subdirectory(fuzz)
+if(TENSORHAP_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()
+
+# Formatting is part of the suite: clang-format must agree with every C++ file in the tree.
+find_program(CLANG_FORMAT clang-format)
+if(CLANG_FORMAT)
+  add_test(NAME format_check COMMAND ${CMAKE_COMMAND} -DCLANG_FORMAT=${CLANG_FORMAT} -DSRC=${PROJECT_SOURCE_DIR}
+                                     -P ${PROJECT_SOURCE_DIR}/cmake/FormatCheck.cmake)
+  set_tests_properties(format_check PROPERTIES LABELS "unit;format")
+endif()

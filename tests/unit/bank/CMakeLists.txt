@@ -1,0 +1,1 @@
+# tests for bank (one binary per unit)

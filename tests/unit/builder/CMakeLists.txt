@@ -1,0 +1,1 @@
+# tests for build (one binary per unit)

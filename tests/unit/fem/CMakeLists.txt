@@ -1,0 +1,1 @@
+# tests for fem (one binary per unit)
