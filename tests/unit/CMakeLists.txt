@@ -2,4 +2,5 @@
 add_subdirectory(bank)
 add_subdirectory(mesh)
 add_subdirectory(fem)
+add_subdirectory(scene)
 add_subdirectory(builder)

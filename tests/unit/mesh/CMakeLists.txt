@@ -1,1 +1,6 @@
-# tests for mesh (one binary per unit)
+# Every <unit>_test.cc here is its own test binary mesh_<unit>_test, labelled "unit".
+file(GLOB tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cc)
+foreach(t IN LISTS tests)
+  get_filename_component(n ${t} NAME_WE)
+  th_test(mesh_${n} SOURCES ${t} LIBS tensorhap::mesh)
+endforeach()
