@@ -26,7 +26,7 @@ endfunction()
 th_offline_lib(util    DEPS Eigen3::Eigen)
 th_offline_lib(mesh    DEPS tensorhap::util Eigen3::Eigen PRIVATE_DEPS ZLIB::ZLIB)
 th_offline_lib(fem     DEPS tensorhap::mesh Eigen3::Eigen PRIVATE_DEPS ZLIB::ZLIB)
-th_offline_lib(scene   DEPS tensorhap::fem tensorhap::mesh PRIVATE_DEPS tomlplusplus::tomlplusplus)
+th_offline_lib(scene   DEPS tensorhap::fem tensorhap::mesh tensorhap::bank PRIVATE_DEPS tomlplusplus::tomlplusplus)
 th_offline_lib(builder DEPS tensorhap::scene tensorhap::fem tensorhap::bank Threads::Threads PRIVATE_DEPS CHOLMOD::CHOLMOD)
 
 add_executable(tensorhap-build tools/tensorhap_build.cc)

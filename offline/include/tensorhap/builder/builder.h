@@ -1,0 +1,67 @@
+// The offline tensor-bank builder: factor K once, solve for the compliance columns of every contact candidate,
+// keep the blocks of the stored nodes, prune, and report what the pruning and the precision cost.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "tensorhap/bank/bank.h"
+#include "tensorhap/builder/evaluate.h"
+#include "tensorhap/scene/model.h"
+
+namespace tensorhap::builder {
+
+struct BuildOptions {
+  int threads = 2;              ///< solver threads, each with its own CHOLMOD workspace
+  int candidates_per_solve = 64;  ///< right-hand sides per CHOLMOD call = 3 x this
+  bool progress = false;        ///< draw a progress bar on stderr
+  std::function<void(const std::string&)> log;  ///< progress lines (may be empty)
+};
+
+struct Timing {
+  double model_s = 0;      ///< read mesh, check, material, regions (filled by the caller if it built the model)
+  double assembly_s = 0;   ///< assemble K
+  double factor_s = 0;     ///< CHOLMOD analyze + supernodal factorize
+  double solve_s = 0;      ///< wall time of the solve phase (solves + block extraction + pruning)
+  double solve_cpu_s = 0;  ///< of which thread time inside CHOLMOD solves
+  double prune_cpu_s = 0;  ///< of which thread time extracting blocks and testing norms
+  double evaluate_s = 0;   ///< sampled-contact error report
+  double write_s = 0;      ///< writing the file (set by write)
+};
+
+/// The error that pruning and precision cost, measured on sampled contacts against the unpruned float64 blocks.
+struct PruningError {
+  int samples = 0;
+  double disp_max = 0;   ///< worst sample of max_k |u_k - u_k*| / max_k |u_k*|
+  double disp_rms = 0;   ///< worst sample of sqrt(sum |u_k - u_k*|^2 / sum |u_k*|^2)
+  double force_max = 0;  ///< worst sample of |f - f*| / |f*|
+  double force_rms = 0;  ///< RMS over samples of |f - f*| / |f*|
+};
+
+struct BuildResult {
+  bank::BankData data;
+  Timing timing;
+  PruningError error;
+  std::uint64_t factor_nnz = 0;
+  std::uint64_t bytes_unpruned = 0;  ///< block storage before pruning (at the chosen precision)
+  std::uint64_t bytes_pruned = 0;    ///< block storage kept
+  std::vector<ContactSet> samples;   ///< the sampled contacts used for the error
+};
+
+/// Builds the bank of a model. Throws InputError when K is not positive definite (naming the node).
+BuildResult build_bank(const scene::Model& model, const BuildOptions& opt);
+
+/// Sampled contact sets: `count` sets cycling through sizes 1, 2, 5, 20 (capped by the candidates), each a seed
+/// candidate and its nearest candidates, with displacements of unit magnitude into the surface. Deterministic.
+std::vector<ContactSet> sample_contacts(const scene::Model& model, int count, std::uint64_t seed,
+                                        const std::vector<int>& sizes = {1, 2, 5, 20});
+
+/// The provenance JSON written into the bank (hashes, parameters, counts, timing, tool version, build time).
+std::string provenance_json(const scene::Model& model, const BuildResult& r);
+
+/// "12.3 MiB"
+std::string human_bytes(double bytes);
+
+}  // namespace tensorhap::builder

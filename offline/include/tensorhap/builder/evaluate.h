@@ -1,0 +1,67 @@
+// Contact responses from a bank (the run-time formula, here in plain offline code) and from a direct sparse
+// solve of the full FEM system (the reference `check` compares against).
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/SparseCore>
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "tensorhap/bank/bank.h"
+#include "tensorhap/scene/model.h"
+
+namespace tensorhap::builder {
+
+/// Imposed displacements at a set of contact nodes (mesh positions), m.
+struct ContactSet {
+  std::vector<std::uint32_t> nodes;
+  std::vector<Eigen::Vector3d> disp_m;
+};
+
+/// The response: forces the nodes must be pushed with (N, one per contact node), and the displacement of every
+/// stored node (m, in stored-node order; empty when not asked for).
+struct Response {
+  std::vector<Eigen::Vector3d> force_n;
+  std::vector<Eigen::Vector3d> disp_m;
+};
+
+/// A read-only view of bank contents, from the in-memory BankData or from a mapped Bank.
+struct BankRef {
+  std::span<const bank::StoredNode> nodes;
+  std::span<const bank::Candidate> candidates;
+  std::span<const std::uint32_t> block_node;
+  std::span<const double> blocks_f64;
+  std::span<const float> blocks_f32;
+  static BankRef of(const bank::BankData& d);
+  static BankRef of(const bank::Bank& b);
+  void block(std::uint64_t b, double out[9]) const;
+  /// C_kn for candidate c and stored node k, zero when pruned.
+  Eigen::Matrix3d c_kn(std::uint32_t c, std::uint32_t k) const;
+  /// Candidate index of a mesh node, or -1.
+  std::int64_t candidate_of_mesh_node(std::uint32_t mesh_node) const;
+};
+
+/// Exact multi-contact response from the bank: solves the dense system C_SS f = d (never a sum of single-node
+/// responses), then u_k = sum_j C_kj f_j. Throws InputError if a node is not a candidate.
+Response bank_response(const BankRef& bank, const ContactSet& s, bool want_disp);
+
+/// Reference: impose u = d at the contact nodes on the full sparse system K u = f (Dirichlet elimination, Eigen's
+/// SimplicialLDLT, independent of CHOLMOD and of the bank), f at the contact nodes, u at `stored` (mesh positions).
+class DirectSolver {
+ public:
+  explicit DirectSolver(const scene::Model& model);
+  Response solve(const ContactSet& s, const std::vector<std::uint32_t>& stored) const;
+
+ private:
+  const scene::Model& model_;
+  Eigen::SparseMatrix<double> k_;  // full symmetric, free DOFs
+};
+
+/// Relative errors of a response against a reference (definitions as in PruningError).
+struct ResponseError {
+  double disp_max = 0, disp_rms = 0, force = 0;
+};
+ResponseError compare(const Response& got, const Response& ref);
+
+}  // namespace tensorhap::builder

@@ -1,0 +1,416 @@
+#include "tensorhap/builder/builder.h"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <ctime>
+#include <map>
+#include <random>
+#include <sstream>
+#include <thread>
+#include <unistd.h>
+
+#include "cholmod_factor.h"
+#include "tensorhap/util/error.h"
+
+namespace tensorhap::builder {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+// Spectral norm of a 3x3 block; Frobenius bounds decide most cases without an eigen-solve.
+double spectral_norm(const Eigen::Matrix3d& c) {
+  const Eigen::Matrix3d ctc = c.transpose() * c;
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
+  es.computeDirect(ctc, Eigen::EigenvaluesOnly);
+  return std::sqrt(std::max(0.0, es.eigenvalues()[2]));
+}
+
+bool keep_block(const Eigen::Matrix3d& c, double limit) {
+  if (limit <= 0) return c.squaredNorm() > 0;  // threshold 0: drop only exact zeros
+  const double fro = c.norm();
+  if (fro < limit) return false;                    // ||C||_2 <= ||C||_F
+  if (fro >= limit * std::sqrt(3.0)) return true;   // ||C||_2 >= ||C||_F / sqrt(3)
+  return spectral_norm(c) >= limit;
+}
+
+struct CandidateResult {
+  std::vector<std::uint32_t> nodes;  // stored-node indices of kept blocks, ascending
+  std::vector<double> blocks;        // 9 per kept block
+  Eigen::Matrix3d c_nn = Eigen::Matrix3d::Zero();
+  std::vector<double> full;          // 9 per stored node, only for sampled candidates
+};
+
+class Progress {
+ public:
+  Progress(bool on, std::size_t total) : on_(on && isatty(2)), total_(total) {}
+  void update(std::size_t done) {
+    if (!on_) return;
+    const int width = 40;
+    const int fill = static_cast<int>(width * done / std::max<std::size_t>(total_, 1));
+    std::fprintf(stderr, "\r  solving [%.*s%*s] %zu/%zu candidates", fill, "########################################",
+                 width - fill, "", done, total_);
+    if (done == total_) std::fprintf(stderr, "\n");
+  }
+
+ private:
+  bool on_;
+  std::size_t total_;
+};
+
+std::string json_escape(const std::string& s) {
+  std::string o;
+  for (char ch : s) {
+    switch (ch) {
+      case '"': o += "\\\""; break;
+      case '\\': o += "\\\\"; break;
+      case '\n': o += "\\n"; break;
+      case '\t': o += "\\t"; break;
+      default:
+        if (static_cast<unsigned char>(ch) < 0x20) {
+          char b[8];
+          std::snprintf(b, sizeof b, "\\u%04x", ch);
+          o += b;
+        } else {
+          o += ch;
+        }
+    }
+  }
+  return o;
+}
+
+}  // namespace
+
+std::string human_bytes(double bytes) {
+  const char* units[] = {"B", "KiB", "MiB", "GiB", "TiB"};
+  int u = 0;
+  while (bytes >= 1024 && u < 4) {
+    bytes /= 1024;
+    ++u;
+  }
+  char b[32];
+  std::snprintf(b, sizeof b, u == 0 ? "%.0f %s" : "%.1f %s", bytes, units[u]);
+  return b;
+}
+
+std::vector<ContactSet> sample_contacts(const scene::Model& model, int count, std::uint64_t seed,
+                                        const std::vector<int>& sizes) {
+  std::vector<ContactSet> out;
+  if (count <= 0 || model.candidates.empty()) return out;
+  std::mt19937_64 rng(seed);
+  for (int s = 0; s < count; ++s) {
+    const std::size_t want = std::min<std::size_t>(static_cast<std::size_t>(sizes[static_cast<std::size_t>(s) % sizes.size()]),
+                                                   model.candidates.size());
+    const std::uint32_t seed_node = model.candidates[rng() % model.candidates.size()];
+    // The seed and its nearest candidates: a tool presses on a patch, not on scattered nodes.
+    std::vector<std::pair<double, std::uint32_t>> by_dist;
+    by_dist.reserve(model.candidates.size());
+    for (auto c : model.candidates)
+      by_dist.emplace_back((model.mesh.nodes[c] - model.mesh.nodes[seed_node]).squaredNorm(), c);
+    std::partial_sort(by_dist.begin(), by_dist.begin() + static_cast<std::ptrdiff_t>(want), by_dist.end());
+    ContactSet cs;
+    std::normal_distribution<double> g(0.0, 1.0);
+    for (std::size_t i = 0; i < want; ++i) {
+      const std::uint32_t node = by_dist[i].second;
+      const Eigen::Vector3d n(model.surface.normals[static_cast<std::size_t>(model.surface.node_of[node])]);
+      // Pressing in: mostly along -normal, with a random tangential part.
+      Eigen::Vector3d d = -n + 0.5 * Eigen::Vector3d(g(rng), g(rng), g(rng));
+      cs.nodes.push_back(node);
+      cs.disp_m.push_back(d.normalized());
+    }
+    out.push_back(std::move(cs));
+  }
+  return out;
+}
+
+BuildResult build_bank(const scene::Model& model, const BuildOptions& opt) {
+  auto say = [&](const std::string& t) {
+    if (opt.log) opt.log(t);
+  };
+  BuildResult res;
+  const scene::Scene& sc = model.scene;
+  const std::size_t num_stored = model.stored.size();
+  const std::size_t num_cand = model.candidates.size();
+
+  // Stored-node bookkeeping.
+  std::vector<std::int32_t> stored_of(model.mesh.num_nodes(), -1);
+  for (std::size_t k = 0; k < num_stored; ++k) stored_of[model.stored[k]] = static_cast<std::int32_t>(k);
+  std::vector<std::int32_t> cand_of(model.mesh.num_nodes(), -1);
+  for (std::size_t c = 0; c < num_cand; ++c) cand_of[model.candidates[c]] = static_cast<std::int32_t>(c);
+  std::size_t num_free_stored = 0;
+  for (auto k : model.stored) num_free_stored += model.dof_of[k] >= 0;
+
+  // 1. Assemble.
+  auto t0 = Clock::now();
+  const Eigen::SparseMatrix<double> k_upper =
+      fem::assemble_stiffness(model.mesh, model.lame, model.springs, model.dof_of, model.num_dofs, true);
+  res.timing.assembly_s = seconds_since(t0);
+  say("assembled K: " + std::to_string(model.num_dofs) + " DOFs, " + std::to_string(k_upper.nonZeros()) +
+      " non-zeros (upper)");
+
+  // 2. Factor.
+  t0 = Clock::now();
+  CholmodFactor factor(k_upper);
+  if (!factor.ok()) {
+    const std::int64_t col = factor.not_pd_column();
+    std::string who = "DOF " + std::to_string(col);
+    for (std::size_t i = 0; i < model.mesh.num_nodes(); ++i)
+      if (model.dof_of[i] >= 0 && col >= model.dof_of[i] && col < model.dof_of[i] + 3)
+        who = model.mesh.node_name(i) + " axis " + std::to_string(col - model.dof_of[i]);
+    throw InputError(sc.path.string() + ": the stiffness matrix is not positive definite (CHOLMOD failed at " + who +
+                     "): a part of the body is not held, or the material is degenerate");
+  }
+  res.timing.factor_s = seconds_since(t0);
+  res.factor_nnz = factor.factor_nnz();
+  say("factored K (supernodal LL^T): " + std::to_string(res.factor_nnz) + " non-zeros in L, rcond estimate " +
+      std::to_string(factor.rcond()));
+
+  // 3. Sampled contacts for the error report: their candidates keep their full columns.
+  res.samples = sample_contacts(model, sc.check_samples, sc.check_seed);
+  std::vector<std::uint8_t> keep_full(num_cand, 0);
+  for (const auto& s : res.samples)
+    for (auto n : s.nodes) keep_full[static_cast<std::size_t>(cand_of[n])] = 1;
+
+  // 4. Solve in blocks of candidates, several threads each with its own CHOLMOD workspace.
+  t0 = Clock::now();
+  std::vector<CandidateResult> cr(num_cand);
+  const int threads = std::max(1, std::min<int>(opt.threads, static_cast<int>((num_cand + 7) / 8)));
+  const std::size_t per = static_cast<std::size_t>(std::max(1, opt.candidates_per_solve));
+  set_blas_threads(threads > 1 ? 1 : 2);  // our threads or BLAS threads, not both
+  std::atomic<std::size_t> next{0}, done{0};
+  std::atomic<std::int64_t> solve_ns{0}, prune_ns{0};
+  const double threshold = sc.threshold;
+  const std::size_t n = static_cast<std::size_t>(model.num_dofs);
+  auto worker = [&]() {
+    CholmodFactor::Solver solver(factor);
+    std::vector<double> rhs;
+    for (;;) {
+      const std::size_t c0 = next.fetch_add(per);
+      if (c0 >= num_cand) break;
+      const std::size_t c1 = std::min(num_cand, c0 + per);
+      const int ncol = static_cast<int>(3 * (c1 - c0));
+      rhs.assign(n * static_cast<std::size_t>(ncol), 0.0);
+      for (std::size_t c = c0; c < c1; ++c) {
+        const auto dof = static_cast<std::size_t>(model.dof_of[model.candidates[c]]);
+        for (std::size_t a = 0; a < 3; ++a) rhs[(3 * (c - c0) + a) * n + dof + a] = 1.0;
+      }
+      auto ts = Clock::now();
+      const double* x = solver.solve(rhs.data(), ncol);
+      auto tp = Clock::now();
+      solve_ns += std::chrono::duration_cast<std::chrono::nanoseconds>(tp - ts).count();
+      for (std::size_t c = c0; c < c1; ++c) {
+        CandidateResult& r = cr[c];
+        const double* col[3] = {x + (3 * (c - c0)) * n, x + (3 * (c - c0) + 1) * n, x + (3 * (c - c0) + 2) * n};
+        auto blk = [&](std::size_t dof) {
+          Eigen::Matrix3d m;
+          for (int i = 0; i < 3; ++i)
+            for (int j = 0; j < 3; ++j) m(i, j) = col[j][dof + static_cast<std::size_t>(i)];
+          return m;
+        };
+        const auto own = static_cast<std::size_t>(model.dof_of[model.candidates[c]]);
+        const Eigen::Matrix3d cnn = blk(own);
+        r.c_nn = 0.5 * (cnn + cnn.transpose());
+        const double limit = threshold * spectral_norm(r.c_nn);
+        const std::uint32_t own_stored = static_cast<std::uint32_t>(stored_of[model.candidates[c]]);
+        if (keep_full[c]) r.full.assign(9 * num_stored, 0.0);
+        for (std::size_t k = 0; k < num_stored; ++k) {
+          const std::int32_t dof = model.dof_of[model.stored[k]];
+          if (dof < 0) continue;  // fixed: never moves
+          const Eigen::Matrix3d m = blk(static_cast<std::size_t>(dof));
+          if (keep_full[c])
+            for (int i = 0; i < 9; ++i) r.full[9 * k + static_cast<std::size_t>(i)] = m(i / 3, i % 3);
+          if (k == own_stored || keep_block(m, limit)) {
+            r.nodes.push_back(static_cast<std::uint32_t>(k));
+            for (int i = 0; i < 9; ++i) r.blocks.push_back(m(i / 3, i % 3));
+          }
+        }
+      }
+      prune_ns += std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now() - tp).count();
+      done += c1 - c0;
+    }
+  };
+  {
+    std::vector<std::thread> pool;
+    for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
+    Progress bar(opt.progress, num_cand);
+    std::thread watcher;
+    std::atomic<bool> stop{false};
+    if (opt.progress)
+      watcher = std::thread([&] {
+        while (!stop) {
+          bar.update(done);
+          std::this_thread::sleep_for(std::chrono::milliseconds(100));
+        }
+      });
+    worker();
+    for (auto& t : pool) t.join();
+    stop = true;
+    if (watcher.joinable()) watcher.join();
+    bar.update(done);
+  }
+  res.timing.solve_s = seconds_since(t0);
+  res.timing.solve_cpu_s = static_cast<double>(solve_ns.load()) * 1e-9;
+  res.timing.prune_cpu_s = static_cast<double>(prune_ns.load()) * 1e-9;
+
+  // 5. Assemble the bank data.
+  bank::BankData& d = res.data;
+  d.precision = sc.precision;
+  d.threshold = threshold;
+  d.length_scale_m = model.length_scale_m;
+  d.num_mesh_nodes = model.mesh.num_nodes();
+  d.num_mesh_tets = model.mesh.num_tets();
+  d.num_blocks_unpruned = static_cast<std::uint64_t>(num_cand) * num_free_stored;
+  d.nodes.resize(num_stored);
+  for (std::size_t k = 0; k < num_stored; ++k) {
+    const std::uint32_t mi = model.stored[k];
+    bank::StoredNode& sn = d.nodes[k];
+    sn.mesh_index = mi;
+    sn.file_id = model.mesh.node_ids[mi];
+    for (int a = 0; a < 3; ++a) sn.position[a] = model.mesh.nodes[mi][a];
+    const std::int32_t si = model.surface.node_of[mi];
+    sn.flags = 0;
+    for (int a = 0; a < 3; ++a) sn.normal[a] = si >= 0 ? model.surface.normals[static_cast<std::size_t>(si)][a] : 0.0;
+    if (si >= 0) sn.flags |= bank::kNodeSurface;
+    if (model.fixed[mi]) sn.flags |= bank::kNodeFixed;
+    sn.candidate = cand_of[mi];
+    if (cand_of[mi] >= 0) sn.flags |= bank::kNodeCandidate;
+  }
+  for (const auto& s : model.springs) {
+    const std::int32_t k = stored_of[s.node];
+    if (k >= 0) d.nodes[static_cast<std::size_t>(k)].flags |= bank::kNodeSpring;
+  }
+  // The surface, in stored indices (a triangle is kept when all three corners are stored, i.e. always by default).
+  for (std::size_t t = 0; t < model.surface.triangles.size(); ++t) {
+    const auto& tri = model.surface.triangles[t];
+    bank::Triangle bt{};
+    bool all = true;
+    for (int a = 0; a < 3; ++a) {
+      const std::int32_t k = stored_of[tri[static_cast<std::size_t>(a)]];
+      all = all && k >= 0;
+      bt.v[a] = static_cast<std::uint32_t>(std::max(k, 0));
+    }
+    bt.tag = model.surface.triangle_tags.empty() ? 0 : model.surface.triangle_tags[t];
+    if (all) d.triangles.push_back(bt);
+  }
+  std::uint64_t nb = 0;
+  for (const auto& r : cr) nb += r.nodes.size();
+  d.block_node.reserve(nb);
+  d.blocks.reserve(9 * nb);
+  d.candidates.resize(num_cand);
+  for (std::size_t c = 0; c < num_cand; ++c) {
+    CandidateResult& r = cr[c];
+    bank::Candidate& bc = d.candidates[c];
+    bc = bank::Candidate{};
+    bc.stored_index = static_cast<std::uint32_t>(stored_of[model.candidates[c]]);
+    bc.first_block = d.block_node.size();
+    bc.num_blocks = static_cast<std::uint32_t>(r.nodes.size());
+    const Eigen::Matrix3d f = r.c_nn.inverse();
+    for (int i = 0; i < 9; ++i) {
+      bc.c_nn[i] = r.c_nn(i / 3, i % 3);
+      bc.f_n[i] = f(i / 3, i % 3);
+    }
+    bc.c_nn_norm = spectral_norm(r.c_nn);
+    d.block_node.insert(d.block_node.end(), r.nodes.begin(), r.nodes.end());
+    d.blocks.insert(d.blocks.end(), r.blocks.begin(), r.blocks.end());
+    std::vector<std::uint32_t>().swap(r.nodes);
+    std::vector<double>().swap(r.blocks);
+  }
+  const std::size_t scalar = sc.precision == bank::Precision::kFloat32 ? 4 : 8;
+  res.bytes_unpruned = d.num_blocks_unpruned * (9 * scalar + 4);
+  res.bytes_pruned = d.block_node.size() * (9 * scalar + 4);
+
+  // 6. What pruning and precision cost, on the sampled contacts: bank as written vs the unpruned float64 blocks.
+  t0 = Clock::now();
+  if (!res.samples.empty()) {
+    bank::BankData full;  // the sampled candidates' full columns, as a tiny bank of their own
+    full.nodes = d.nodes;
+    std::map<std::uint32_t, std::uint32_t> remap;
+    for (std::size_t c = 0; c < num_cand; ++c) {
+      if (!keep_full[c]) continue;
+      bank::Candidate bc = d.candidates[c];
+      bc.first_block = full.block_node.size();
+      bc.num_blocks = 0;
+      for (std::size_t k = 0; k < num_stored; ++k) {
+        if (model.dof_of[model.stored[k]] < 0) continue;
+        full.block_node.push_back(static_cast<std::uint32_t>(k));
+        full.blocks.insert(full.blocks.end(), cr[c].full.begin() + static_cast<std::ptrdiff_t>(9 * k),
+                           cr[c].full.begin() + static_cast<std::ptrdiff_t>(9 * k + 9));
+        ++bc.num_blocks;
+      }
+      remap[static_cast<std::uint32_t>(c)] = static_cast<std::uint32_t>(full.candidates.size());
+      full.candidates.push_back(bc);
+    }
+    for (auto& sn : full.nodes) sn.candidate = sn.candidate >= 0 && remap.count(static_cast<std::uint32_t>(sn.candidate))
+                                                   ? static_cast<std::int32_t>(remap[static_cast<std::uint32_t>(sn.candidate)])
+                                                   : -1;
+    // The bank as the loop will see it: pruned, and rounded to the stored precision.
+    bank::BankData as_written;
+    std::vector<float> f32;
+    BankRef written = BankRef::of(d);
+    if (sc.precision == bank::Precision::kFloat32) {
+      f32.assign(d.blocks.begin(), d.blocks.end());
+      written.blocks_f64 = {};
+      written.blocks_f32 = f32;
+    }
+    const BankRef ref = BankRef::of(full);
+    double fsum = 0;
+    for (const auto& s : res.samples) {
+      const Response exact = bank_response(ref, s, true);
+      const Response got = bank_response(written, s, true);
+      const ResponseError e = compare(got, exact);
+      res.error.disp_max = std::max(res.error.disp_max, e.disp_max);
+      res.error.disp_rms = std::max(res.error.disp_rms, e.disp_rms);
+      res.error.force_max = std::max(res.error.force_max, e.force);
+      fsum += e.force * e.force;
+    }
+    res.error.samples = static_cast<int>(res.samples.size());
+    res.error.force_rms = std::sqrt(fsum / static_cast<double>(res.samples.size()));
+  }
+  res.timing.evaluate_s = seconds_since(t0);
+  return res;
+}
+
+std::string provenance_json(const scene::Model& model, const BuildResult& r) {
+  const scene::Scene& s = model.scene;
+  std::ostringstream o;
+  o.precision(17);
+  const std::time_t now = std::time(nullptr);
+  char when[32];
+  std::strftime(when, sizeof when, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&now));
+  char host[256] = "unknown";
+  gethostname(host, sizeof host - 1);
+  o << "{\n";
+  o << "  \"tool\": \"tensorhap-build\",\n  \"version\": \"" << TENSORHAP_VERSION << "\",\n";
+  o << "  \"built_utc\": \"" << when << "\",\n  \"host\": \"" << json_escape(host) << "\",\n";
+  o << "  \"scene\": {\"name\": \"" << json_escape(s.name) << "\", \"path\": \"" << json_escape(s.path.string())
+    << "\", \"sha256\": \"" << model.scene_sha256 << "\"},\n";
+  o << "  \"mesh\": {\"path\": \"" << json_escape(s.mesh_file.string()) << "\", \"sha256\": \"" << model.mesh_sha256
+    << "\", \"format\": \"" << model.mesh.format << "\", \"unit_to_m\": " << s.mesh_to_m
+    << ", \"nodes\": " << model.mesh.num_nodes() << ", \"tets\": " << model.mesh.num_tets()
+    << ", \"flipped\": " << model.flipped << "},\n";
+  o << "  \"material\": {\"youngs_pa\": " << s.material.youngs_pa << ", \"poisson\": " << s.material.poisson
+    << ", \"image\": " << (s.material.image ? "\"" + json_escape(s.material.image->string()) + "\"" : "null")
+    << ", \"per_tag\": " << s.material.per_tag.size() << ", \"youngs_ref_pa\": " << model.youngs_ref_pa << "},\n";
+  o << "  \"supports\": {\"fixed_nodes\": " << std::count(model.fixed.begin(), model.fixed.end(), 1)
+    << ", \"springs\": " << model.springs.size() << "},\n";
+  o << "  \"storage\": {\"threshold\": " << s.threshold << ", \"precision\": \""
+    << (s.precision == bank::Precision::kFloat32 ? "float32" : "float64") << "\", \"nodes\": \""
+    << (s.store_all_nodes ? "all" : "surface") << "\"},\n";
+  o << "  \"counts\": {\"dofs\": " << model.num_dofs << ", \"candidates\": " << model.candidates.size()
+    << ", \"stored\": " << model.stored.size() << ", \"blocks\": " << r.data.block_node.size()
+    << ", \"blocks_unpruned\": " << r.data.num_blocks_unpruned << ", \"factor_nnz\": " << r.factor_nnz << "},\n";
+  o << "  \"pruning_error\": {\"samples\": " << r.error.samples << ", \"disp_max\": " << r.error.disp_max
+    << ", \"disp_rms\": " << r.error.disp_rms << ", \"force_max\": " << r.error.force_max
+    << ", \"force_rms\": " << r.error.force_rms << "},\n";
+  o << "  \"timing_s\": {\"model\": " << r.timing.model_s << ", \"assembly\": " << r.timing.assembly_s
+    << ", \"factor\": " << r.timing.factor_s << ", \"solve\": " << r.timing.solve_s
+    << ", \"evaluate\": " << r.timing.evaluate_s << "}\n";
+  o << "}\n";
+  return o.str();
+}
+
+}  // namespace tensorhap::builder
