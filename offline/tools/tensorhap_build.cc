@@ -123,10 +123,10 @@ int cmd_build(const std::string& scene_path, std::string out, const std::vector<
               static_cast<unsigned long long>(r.data.num_blocks_unpruned), saved,
               builder::human_bytes(double(r.bytes_unpruned)).c_str(),
               builder::human_bytes(double(r.bytes_pruned)).c_str(), builder::human_bytes(double(file_bytes)).c_str());
-  std::printf("  error        on %d sampled contacts (vs unpruned float64): displacement max %.3g%%, RMS %.3g%%; "
-              "force max %.3g%%, RMS %.3g%%\n",
-              r.error.samples, 100 * r.error.disp_max, 100 * r.error.disp_rms, 100 * r.error.force_max,
-              100 * r.error.force_rms);
+  std::printf("  error        on %d sampled contacts (vs unpruned float64, %% of the largest displacement): "
+              "displacement max %.3g%%, RMS %.3g%% (relative L2 %.3g%%); force max %.3g%%, RMS %.3g%%\n",
+              r.error.samples, 100 * r.error.disp_max, 100 * r.error.disp_rms, 100 * r.error.disp_l2,
+              100 * r.error.force_max, 100 * r.error.force_rms);
   std::printf("  factor       %llu non-zeros in L\n", static_cast<unsigned long long>(r.factor_nnz));
   std::printf("  time         model %.3f s, assembly %.3f s, factorization %.3f s, solves %.3f s "
               "(CHOLMOD %.2f s + blocks/pruning %.2f s thread time, %d threads), error report %.3f s, write %.3f s; "

@@ -2,6 +2,7 @@
 
 #include <Eigen/Dense>
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -112,15 +113,16 @@ std::vector<ContactSet> sample_contacts(const scene::Model& model, int count, st
     for (auto c : model.candidates)
       by_dist.emplace_back((model.mesh.nodes[c] - model.mesh.nodes[seed_node]).squaredNorm(), c);
     std::partial_sort(by_dist.begin(), by_dist.begin() + static_cast<std::ptrdiff_t>(want), by_dist.end());
-    ContactSet cs;
+    // A rigid tool pushes the whole patch the same way: mostly along the seed's inward normal, with a random
+    // tangential part. (Independent random directions per node would model no tool and mostly measure the
+    // cancellation of huge opposing forces.)
     std::normal_distribution<double> g(0.0, 1.0);
+    const Eigen::Vector3d n(model.surface.normals[static_cast<std::size_t>(model.surface.node_of[seed_node])]);
+    const Eigen::Vector3d d = (-n + 0.5 * Eigen::Vector3d(g(rng), g(rng), g(rng))).normalized();
+    ContactSet cs;
     for (std::size_t i = 0; i < want; ++i) {
-      const std::uint32_t node = by_dist[i].second;
-      const Eigen::Vector3d n(model.surface.normals[static_cast<std::size_t>(model.surface.node_of[node])]);
-      // Pressing in: mostly along -normal, with a random tangential part.
-      Eigen::Vector3d d = -n + 0.5 * Eigen::Vector3d(g(rng), g(rng), g(rng));
-      cs.nodes.push_back(node);
-      cs.disp_m.push_back(d.normalized());
+      cs.nodes.push_back(by_dist[i].second);
+      cs.disp_m.push_back(d);
     }
     out.push_back(std::move(cs));
   }
@@ -256,7 +258,54 @@ BuildResult build_bank(const scene::Model& model, const BuildOptions& opt) {
   res.timing.solve_cpu_s = static_cast<double>(solve_ns.load()) * 1e-9;
   res.timing.prune_cpu_s = static_cast<double>(prune_ns.load()) * 1e-9;
 
-  // 5. Assemble the bank data.
+  // 5. Symmetric closure of the candidate-candidate blocks. Each column was pruned against its own ||C_nn||, so
+  //    near a stiff region C_kn can be dropped from n's list while C_nk survives in k's. Maxwell-Betti gives the
+  //    missing block for free (C_kn = C_nk^T): restore it, so a pair of candidates is kept when either test keeps
+  //    it and the contact matrix C_SS the loop solves stays symmetric and complete.
+  {
+    std::vector<std::vector<std::pair<std::uint32_t, std::array<double, 9>>>> add(num_cand);
+    for (std::size_t c = 0; c < num_cand; ++c) {
+      const auto own = static_cast<std::uint32_t>(stored_of[model.candidates[c]]);
+      for (std::size_t b = 0; b < cr[c].nodes.size(); ++b) {
+        const std::uint32_t k = cr[c].nodes[b];
+        const std::int32_t other = cand_of[model.stored[k]];
+        if (other < 0 || static_cast<std::size_t>(other) == c) continue;
+        const auto& on = cr[static_cast<std::size_t>(other)].nodes;
+        if (std::binary_search(on.begin(), on.end(), own)) continue;
+        std::array<double, 9> t{};  // C_{own,other} = C_{k,c}^T
+        for (int i = 0; i < 3; ++i)
+          for (int j = 0; j < 3; ++j) t[static_cast<std::size_t>(3 * i + j)] = cr[c].blocks[9 * b + static_cast<std::size_t>(3 * j + i)];
+        add[static_cast<std::size_t>(other)].emplace_back(own, t);
+      }
+    }
+    for (std::size_t c = 0; c < num_cand; ++c) {
+      if (add[c].empty()) continue;
+      auto& r = cr[c];
+      std::vector<std::uint32_t> nodes;
+      std::vector<double> blocks;
+      nodes.reserve(r.nodes.size() + add[c].size());
+      blocks.reserve(r.blocks.size() + 9 * add[c].size());
+      std::sort(add[c].begin(), add[c].end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+      std::size_t i = 0, j = 0;
+      while (i < r.nodes.size() || j < add[c].size()) {
+        if (j == add[c].size() || (i < r.nodes.size() && r.nodes[i] < add[c][j].first)) {
+          nodes.push_back(r.nodes[i]);
+          blocks.insert(blocks.end(), r.blocks.begin() + static_cast<std::ptrdiff_t>(9 * i),
+                        r.blocks.begin() + static_cast<std::ptrdiff_t>(9 * i + 9));
+          ++i;
+        } else {
+          nodes.push_back(add[c][j].first);
+          blocks.insert(blocks.end(), add[c][j].second.begin(), add[c][j].second.end());
+          ++j;
+        }
+      }
+      r.nodes = std::move(nodes);
+      r.blocks = std::move(blocks);
+      res.blocks_restored += add[c].size();
+    }
+  }
+
+  // 6. Assemble the bank data.
   bank::BankData& d = res.data;
   d.precision = sc.precision;
   d.threshold = threshold;
@@ -323,7 +372,7 @@ BuildResult build_bank(const scene::Model& model, const BuildOptions& opt) {
   res.bytes_unpruned = d.num_blocks_unpruned * (9 * scalar + 4);
   res.bytes_pruned = d.block_node.size() * (9 * scalar + 4);
 
-  // 6. What pruning and precision cost, on the sampled contacts: bank as written vs the unpruned float64 blocks.
+  // 7. What pruning and precision cost, on the sampled contacts: bank as written vs the unpruned float64 blocks.
   t0 = Clock::now();
   if (!res.samples.empty()) {
     bank::BankData full;  // the sampled candidates' full columns, as a tiny bank of their own
@@ -364,6 +413,7 @@ BuildResult build_bank(const scene::Model& model, const BuildOptions& opt) {
       const ResponseError e = compare(got, exact);
       res.error.disp_max = std::max(res.error.disp_max, e.disp_max);
       res.error.disp_rms = std::max(res.error.disp_rms, e.disp_rms);
+      res.error.disp_l2 = std::max(res.error.disp_l2, e.disp_l2);
       res.error.force_max = std::max(res.error.force_max, e.force);
       fsum += e.force * e.force;
     }
@@ -404,7 +454,7 @@ std::string provenance_json(const scene::Model& model, const BuildResult& r) {
     << ", \"stored\": " << model.stored.size() << ", \"blocks\": " << r.data.block_node.size()
     << ", \"blocks_unpruned\": " << r.data.num_blocks_unpruned << ", \"factor_nnz\": " << r.factor_nnz << "},\n";
   o << "  \"pruning_error\": {\"samples\": " << r.error.samples << ", \"disp_max\": " << r.error.disp_max
-    << ", \"disp_rms\": " << r.error.disp_rms << ", \"force_max\": " << r.error.force_max
+    << ", \"disp_rms\": " << r.error.disp_rms << ", \"disp_l2\": " << r.error.disp_l2 << ", \"force_max\": " << r.error.force_max
     << ", \"force_rms\": " << r.error.force_rms << "},\n";
   o << "  \"timing_s\": {\"model\": " << r.timing.model_s << ", \"assembly\": " << r.timing.assembly_s
     << ", \"factor\": " << r.timing.factor_s << ", \"solve\": " << r.timing.solve_s

@@ -170,16 +170,22 @@ ResponseError compare(const Response& got, const Response& ref) {
   }
   e.force = fr > 0 ? std::sqrt(fe / fr) : std::sqrt(fe);
   if (!ref.disp_m.empty() && got.disp_m.size() == ref.disp_m.size()) {
+    // Nodes that cannot move (fixed) are exactly zero in both and are left out of the mean.
     double emax = 0, umax = 0, e2 = 0, u2 = 0;
+    std::size_t moving = 0;
     for (std::size_t k = 0; k < ref.disp_m.size(); ++k) {
       const double ek = (got.disp_m[k] - ref.disp_m[k]).norm(), uk = ref.disp_m[k].norm();
+      if (uk == 0 && got.disp_m[k].norm() == 0) continue;
+      ++moving;
       emax = std::max(emax, ek);
       umax = std::max(umax, uk);
       e2 += ek * ek;
       u2 += uk * uk;
     }
-    e.disp_max = umax > 0 ? emax / umax : emax;
-    e.disp_rms = u2 > 0 ? std::sqrt(e2 / u2) : std::sqrt(e2);
+    const double scale = umax > 0 ? umax : 1.0;
+    e.disp_max = emax / scale;
+    e.disp_rms = moving ? std::sqrt(e2 / static_cast<double>(moving)) / scale : 0.0;
+    e.disp_l2 = u2 > 0 ? std::sqrt(e2 / u2) : std::sqrt(e2);
   }
   return e;
 }

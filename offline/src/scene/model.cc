@@ -115,6 +115,10 @@ std::vector<std::uint32_t> resolve_region(const Region& r, const Model& m) {
       for (std::size_t i = 0; i < nn; ++i)
         if (used(i) && (m.mesh.nodes[i] - r.center).norm() <= r.radius) out.push_back(static_cast<std::uint32_t>(i));
       break;
+    case Region::Kind::kFacing:
+      for (std::size_t s = 0; s < m.surface.nodes.size(); ++s)
+        if (m.surface.normals[s].dot(r.direction) >= r.min_cos) out.push_back(m.surface.nodes[s]);
+      break;
     case Region::Kind::kTag: {
       std::int32_t tag = r.tag;
       if (!r.tag_name.empty()) {
@@ -220,9 +224,12 @@ Model build_model(const Scene& s, const std::function<void(const std::string&)>&
 
   m.check = mesh::check_mesh(m.mesh);
   if (s.fix_orientation && m.check.inverted > 0) {
-    m.flipped = mesh::fix_orientation(m.mesh);
-    m.warnings.push_back(m.mesh.source + ": flipped " + std::to_string(m.flipped) + " inverted tets of " +
-                         std::to_string(m.mesh.num_tets()) + " (mesh.fix_orientation)");
+    const mesh::OrientationFix fix = mesh::fix_orientation_detailed(m.mesh);
+    m.flipped = fix.flipped;
+    m.warnings.push_back(m.mesh.source + ": " +
+                         (fix.mixed() ? fix.warning()
+                                      : "flipped all " + std::to_string(fix.flipped) + " tets (opposite vertex order)") +
+                         " (mesh.fix_orientation)");
     m.check = mesh::check_mesh(m.mesh);
   }
   if (!m.check.ok()) {

@@ -83,14 +83,14 @@ Region parse_region(const Ctx& c, const toml::node& n, const std::string& key,
     return r;
   }
   const toml::table& t = get_table(c, n, key);
-  std::vector<const char*> allowed = {"nodes", "box", "sphere", "tag", "all", "surface"};
+  std::vector<const char*> allowed = {"nodes", "box", "sphere", "tag", "facing", "all", "surface"};
   allowed.insert(allowed.end(), extra_keys.begin(), extra_keys.end());
   {
     const std::set<std::string> ok(allowed.begin(), allowed.end());
     for (auto&& [k, v] : t)
       if (!ok.count(std::string(k.str())))
         c.fail(v, "unknown key '" + key + "." + std::string(k.str()) +
-                      "' (a region has one of nodes, box, sphere, tag, all, surface)");
+                      "' (a region has one of nodes, box, sphere, tag, facing, all, surface)");
   }
   int kinds = 0;
   if (const toml::node* v = t.get("nodes")) {
@@ -135,6 +135,20 @@ Region parse_region(const Ctx& c, const toml::node& n, const std::string& key,
       c.fail(*v, key + ".tag must be an integer tag or a physical name");
     }
   }
+  if (const toml::node* v = t.get("facing")) {
+    ++kinds;
+    r.kind = Region::Kind::kFacing;
+    const toml::table& f = get_table(c, *v, key + ".facing");
+    reject_unknown(c, f, key + ".facing", {"direction", "min_cos"});
+    if (!f.get("direction")) c.fail(*v, key + ".facing needs direction (and optionally min_cos, default 0.5)");
+    r.direction = get_vec3(c, *f.get("direction"), key + ".facing.direction");
+    if (!(r.direction.norm() > 0)) c.fail(*f.get("direction"), key + ".facing.direction must not be zero");
+    r.direction.normalize();
+    if (const toml::node* mc = f.get("min_cos")) {
+      r.min_cos = get_number(c, *mc, key + ".facing.min_cos");
+      if (r.min_cos < -1 || r.min_cos > 1) c.fail(*mc, key + ".facing.min_cos must be in [-1, 1]");
+    }
+  }
   for (const char* flag : {"all", "surface"}) {
     if (const toml::node* v = t.get(flag)) {
       if (!v->is_boolean() || !*v->value<bool>()) c.fail(*v, key + "." + flag + " must be true when given");
@@ -143,14 +157,15 @@ Region parse_region(const Ctx& c, const toml::node& n, const std::string& key,
     }
   }
   if (kinds != 1)
-    throw InputError(r.where + ": " + key + " must have exactly one of nodes, box, sphere, tag, all, surface (has " +
+    throw InputError(r.where + ": " + key + " must have exactly one of nodes, box, sphere, tag, facing, all, surface (has " +
                      std::to_string(kinds) + ")");
   return r;
 }
 
-void check_material(const Ctx& c, const toml::node& at, double e, double nu, const std::string& what) {
-  if (!(e > 0)) c.fail(at, what + ": youngs_pa must be > 0 (Pa)");
-  if (!(nu > -1.0 && nu < 0.5)) c.fail(at, what + ": poisson must be in (-1, 0.5)");
+// `t` holds youngs_pa and poisson (req_number has checked both exist); each error names the line of its own key.
+void check_material(const Ctx& c, const toml::table& t, double e, double nu, const std::string& what) {
+  if (!(e > 0)) c.fail(*t.get("youngs_pa"), what + ": youngs_pa must be > 0 (Pa)");
+  if (!(nu > -1.0 && nu < 0.5)) c.fail(*t.get("poisson"), what + ": poisson must be in (-1, 0.5)");
 }
 
 }  // namespace
@@ -204,7 +219,7 @@ Scene parse_scene(const std::string& text, const std::filesystem::path& path) {
   reject_unknown(c, mat, "material", {"youngs_pa", "poisson", "image", "tag"});
   s.material.youngs_pa = req_number(c, mat, "youngs_pa", "material");
   s.material.poisson = req_number(c, mat, "poisson", "material");
-  check_material(c, *mat_n, s.material.youngs_pa, s.material.poisson, "material");
+  check_material(c, mat, s.material.youngs_pa, s.material.poisson, "material");
   if (const toml::node* v = mat.get("tag")) {
     const toml::array* a = v->as_array();
     if (!a) c.fail(*v, "material.tag must be an array of tables ([[material.tag]])");
@@ -217,7 +232,7 @@ Scene parse_scene(const std::string& text, const std::filesystem::path& path) {
       tm.tag = static_cast<std::int32_t>(*t.get("tag")->value<std::int64_t>());
       tm.youngs_pa = req_number(c, t, "youngs_pa", "material.tag");
       tm.poisson = req_number(c, t, "poisson", "material.tag");
-      check_material(c, e, tm.youngs_pa, tm.poisson, "material.tag");
+      check_material(c, t, tm.youngs_pa, tm.poisson, "material.tag");
       s.material.per_tag.push_back(tm);
     }
   }

@@ -34,8 +34,9 @@ struct Timing {
 /// The error that pruning and precision cost, measured on sampled contacts against the unpruned float64 blocks.
 struct PruningError {
   int samples = 0;
-  double disp_max = 0;   ///< worst sample of max_k |u_k - u_k*| / max_k |u_k*|
-  double disp_rms = 0;   ///< worst sample of sqrt(sum |u_k - u_k*|^2 / sum |u_k*|^2)
+  double disp_max = 0;   ///< worst sample of ResponseError::disp_max
+  double disp_rms = 0;   ///< worst sample of ResponseError::disp_rms
+  double disp_l2 = 0;    ///< worst sample of ResponseError::disp_l2
   double force_max = 0;  ///< worst sample of |f - f*| / |f*|
   double force_rms = 0;  ///< RMS over samples of |f - f*| / |f*|
 };
@@ -47,6 +48,7 @@ struct BuildResult {
   std::uint64_t factor_nnz = 0;
   std::uint64_t bytes_unpruned = 0;  ///< block storage before pruning (at the chosen precision)
   std::uint64_t bytes_pruned = 0;    ///< block storage kept
+  std::uint64_t blocks_restored = 0;  ///< candidate-candidate blocks kept by the symmetric closure (C_kn = C_nk^T)
   std::vector<ContactSet> samples;   ///< the sampled contacts used for the error
 };
 
@@ -54,7 +56,8 @@ struct BuildResult {
 BuildResult build_bank(const scene::Model& model, const BuildOptions& opt);
 
 /// Sampled contact sets: `count` sets cycling through sizes 1, 2, 5, 20 (capped by the candidates), each a seed
-/// candidate and its nearest candidates, with displacements of unit magnitude into the surface. Deterministic.
+/// candidate and its nearest candidates, all given the same unit displacement into the surface (a rigid tool
+/// pressing on a patch). Deterministic.
 std::vector<ContactSet> sample_contacts(const scene::Model& model, int count, std::uint64_t seed,
                                         const std::vector<int>& sizes = {1, 2, 5, 20});
 

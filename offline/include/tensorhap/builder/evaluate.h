@@ -58,9 +58,15 @@ class DirectSolver {
   Eigen::SparseMatrix<double> k_;  // full symmetric, free DOFs
 };
 
-/// Relative errors of a response against a reference (definitions as in PruningError).
+/// Errors of a response against a reference, over the stored nodes that move (fixed nodes are left out):
+///  disp_max = max_k |u_k - u*_k| / max_k |u*_k|          (worst node, in units of the largest displacement)
+///  disp_rms = sqrt(mean_k |u_k - u*_k|^2) / max_k |u*_k|  (RMS over nodes, same unit: for one contact node the
+///                                                           largest displacement is the one the tool imposes)
+///  disp_l2  = sqrt(sum_k |u_k - u*_k|^2 / sum_k |u*_k|^2)  (relative L2 of the whole field: stricter, since
+///                                                           the far field is many small values)
+///  force    = |f - f*| / |f*| over the stacked contact forces.
 struct ResponseError {
-  double disp_max = 0, disp_rms = 0, force = 0;
+  double disp_max = 0, disp_rms = 0, disp_l2 = 0, force = 0;
 };
 ResponseError compare(const Response& got, const Response& ref);
 

@@ -19,7 +19,8 @@ Mesh read_mesh(const std::filesystem::path& path);
 Mesh read_gmsh(std::string_view text, const std::string& name);
 Mesh read_vtk_legacy(std::string_view text, const std::string& name);
 Mesh read_vtu(std::string_view text, const std::string& name);
-/// face_text may be empty (no boundary tags).
+/// face_text may be empty (no boundary tags). name is the common stem ("dir/x"; a trailing .node/.ele/.face is
+/// dropped), and messages name the file at fault: "dir/x.ele:12: ...".
 Mesh read_tetgen(std::string_view node_text, std::string_view ele_text, std::string_view face_text,
                  const std::string& name);
 Mesh read_vega(std::string_view text, const std::string& name);

@@ -16,7 +16,7 @@ namespace tensorhap::scene {
 
 /// A set of nodes, resolved against the mesh later. Coordinates in m (SI), after the mesh unit and scale.
 struct Region {
-  enum class Kind { kAll, kSurface, kNodes, kBox, kSphere, kTag };
+  enum class Kind { kAll, kSurface, kNodes, kBox, kSphere, kTag, kFacing };
   Kind kind = Kind::kSurface;
   std::vector<std::int64_t> nodes;  ///< kNodes: 0-based positions in the mesh file's node list
   Eigen::Vector3d min = Eigen::Vector3d::Zero(), max = Eigen::Vector3d::Zero();  ///< kBox
@@ -24,6 +24,8 @@ struct Region {
   double radius = 0;                                                             ///< kSphere
   std::int32_t tag = 0;    ///< kTag: nodes of the file's triangles (and tets) carrying this tag
   std::string tag_name;    ///< kTag by name ($PhysicalNames), resolved to `tag` against the mesh
+  Eigen::Vector3d direction = Eigen::Vector3d::UnitZ();  ///< kFacing: unit direction
+  double min_cos = 0.5;    ///< kFacing: surface nodes whose outward normal n has n.direction >= min_cos
   std::string where;       ///< "scene.toml:12" for messages
 };
 
