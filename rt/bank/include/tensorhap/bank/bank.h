@@ -1,5 +1,6 @@
 // Reading and writing tensor banks. The reader maps the file read-only and validates everything before it hands
 // out a view; afterwards every accessor is a constant-time, allocation-free span into the mapping (RT-safe).
+// docs/bank.md describes the file format and every check.
 #pragma once
 
 #include <cstdint>
@@ -15,13 +16,15 @@
 namespace tensorhap::bank {
 
 /// A bank file that is missing, truncated, corrupted or of another version. One line naming the file and what is
-/// wrong ("liver.bank: section 5 (blocks) ends at byte 9000 past the end of the file (8192 bytes)").
+/// wrong ("liver.bank: section 4 (blocks) ends at byte 9000 past the end of the file (8192 bytes)").
 class FormatError : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
 };
 
-/// Everything a bank holds, in memory, as the builder produces it. Units SI.
+/// Everything a bank holds, in memory, as the builder produces it. Units SI. The rules it must satisfy are the
+/// loader's (docs/bank.md, "What the loader validates"); write_bank checks them all before it writes anything.
+/// Reserved fields are written as zero whatever they hold here.
 struct BankData {
   Precision precision = Precision::kFloat64;
   double threshold = 0;
@@ -37,23 +40,32 @@ struct BankData {
   std::string provenance;                 ///< JSON text
 };
 
-/// Writes the bank to `path` atomically: a temporary file in the same directory, fsync, rename. On any error
-/// the temporary is removed, an existing `path` is untouched, and FormatError (or std::system_error) is thrown.
-/// Validates `data` first (indices in range, block ranges consistent) and throws FormatError if it is not.
+/// Writes the bank to `path` atomically: a temporary ".<name>.tmp.<pid>.<n>" in the same directory, fsync,
+/// rename over `path`, fsync the directory. Validates `data` first and throws FormatError
+/// ("cannot write liver.bank: candidate 3: its own block (stored node 17) is missing") before touching the disk.
+/// I/O failures throw std::system_error carrying errno ("cannot write liver.bank: No space left on device").
+/// On any failure before the rename the temporary is removed and an existing `path` is untouched; only a failure
+/// of the final directory fsync leaves the new file in place (and still throws). Not RT-safe (allocates, blocks).
 void write_bank(const std::filesystem::path& path, const BankData& data);
 
-/// CRC-32C (Castagnoli), as used for the file checksum. `crc` chains calls (start with 0).
+/// CRC-32C (Castagnoli), as used for the file checksum. `crc` chains calls (start with 0):
+/// crc32c(b, nb, crc32c(a, na)) == crc32c of a followed by b. Uses SSE4.2 when the CPU has it. RT-safe.
 std::uint32_t crc32c(const void* data, std::size_t bytes, std::uint32_t crc = 0) noexcept;
 
 /// A validated, read-only, memory-mapped bank. Movable, not copyable. Construction (open) throws FormatError;
-/// every accessor afterwards is noexcept, allocation-free and O(1).
+/// every accessor afterwards is noexcept, allocation-free and O(1). A moved-from Bank may only be destroyed or
+/// assigned to (its spans are empty, header() must not be called).
 class Bank {
  public:
   /// Maps and validates: magic, version, endianness, header size, file size, section table (alignment, bounds,
   /// overlap, element sizes, counts), the checksum, then the contents (indices in range, block ranges in order,
-  /// every float finite). `populate` pre-faults the mapping (MAP_POPULATE) so the RT side never page-faults.
+  /// every float finite). `populate` pre-faults the mapping (MAP_POPULATE) so the RT loop does not page-fault on
+  /// first touch; file-backed pages can still be reclaimed, so the RT process should also mlockall().
+  /// Throws FormatError "<path>: <what>" (also for a missing or unreadable file). Not RT-safe: call at start-up.
+  /// The file must not be modified in place while mapped (write_bank never does: it renames a new file over it).
   static Bank open(const std::filesystem::path& path, bool populate = true);
-  /// Same checks on a byte buffer that the Bank copies (tests, fuzzing). `name` is used in messages.
+  /// Same checks on a byte buffer that the Bank copies into 64-byte-aligned storage (tests, fuzzing). `name` is
+  /// used in messages. Throws FormatError. Not RT-safe.
   static Bank from_bytes(std::string_view bytes, const std::string& name);
 
   Bank(Bank&&) noexcept;
@@ -75,10 +87,12 @@ class Bank {
   std::size_t file_bytes() const noexcept { return size_; }
   const std::string& name() const noexcept { return name_; }
 
-  /// Block C_kn (row-major, m/N, as double) of block index b (0 <= b < num_blocks). RT-safe.
+  /// Block C_kn (row-major, m/N, as double) of block index b. Precondition 0 <= b < num_blocks (not checked in
+  /// release builds). RT-safe.
   void block(std::uint64_t b, double out[9]) const noexcept;
 
-  /// Index of the kept block (candidate c, stored node k) or -1 when it was pruned: binary search, O(log n). RT-safe.
+  /// Index of the kept block (candidate c, stored node k) or -1 when it was pruned (or c, k are out of range):
+  /// binary search in the candidate's block_node range, O(log n). RT-safe.
   std::int64_t find_block(std::uint32_t c, std::uint32_t k) const noexcept;
 
  private:
@@ -89,8 +103,13 @@ class Bank {
   std::string name_;
   const std::uint8_t* base_ = nullptr;
   std::size_t size_ = 0;
-  bool mapped_ = false;         // true: munmap base_; false: base_ points into owned_
-  std::vector<std::uint8_t> owned_;
+  bool mapped_ = false;  // true: munmap base_; false: base_ points into owned_
+  // from_bytes' copy: chunks of kAlignment bytes so the records inside are as aligned as in a mapping; a moved
+  // vector keeps its buffer, so the spans below survive moves of the Bank.
+  struct alignas(kAlignment) Chunk {
+    std::uint8_t bytes[kAlignment];
+  };
+  std::vector<Chunk> owned_;
   const Header* header_ = nullptr;
   std::span<const StoredNode> nodes_;
   std::span<const Triangle> triangles_;
