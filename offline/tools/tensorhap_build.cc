@@ -124,15 +124,79 @@ int cmd_build(const std::string& scene_path, std::string out, const std::vector<
               builder::human_bytes(double(r.bytes_unpruned)).c_str(),
               builder::human_bytes(double(r.bytes_pruned)).c_str(), builder::human_bytes(double(file_bytes)).c_str());
   std::printf("  error        on %d sampled contacts (vs unpruned float64, %% of the largest displacement): "
-              "displacement max %.3g%%, RMS %.3g%% (relative L2 %.3g%%); force max %.3g%%, RMS %.3g%%\n",
-              r.error.samples, 100 * r.error.disp_max, 100 * r.error.disp_rms, 100 * r.error.disp_l2,
-              100 * r.error.force_max, 100 * r.error.force_rms);
+              "displacement max %.3g%%, RMS %.3g%% (worst sample %.3g%%, relative L2 %.3g%%); force max %.3g%%, "
+              "RMS %.3g%% (per-node max %.3g%%)\n",
+              r.error.samples, 100 * r.error.disp_max, 100 * r.error.disp_rms, 100 * r.error.disp_rms_worst,
+              100 * r.error.disp_l2, 100 * r.error.force_max, 100 * r.error.force_rms,
+              100 * r.error.force_nodes_max);
+  if (r.blocks_restored)
+    std::printf("  symmetry     %llu candidate-pair blocks kept from their transposes (C_kn = C_nk^T)\n",
+                static_cast<unsigned long long>(r.blocks_restored));
   std::printf("  factor       %llu non-zeros in L\n", static_cast<unsigned long long>(r.factor_nnz));
   std::printf("  time         model %.3f s, assembly %.3f s, factorization %.3f s, solves %.3f s "
               "(CHOLMOD %.2f s + blocks/pruning %.2f s thread time, %d threads), error report %.3f s, write %.3f s; "
               "total %.3f s\n",
               t.model_s, t.assembly_s, t.factor_s, t.solve_s, t.solve_cpu_s, t.prune_cpu_s, threads, t.evaluate_s,
               t.write_s, since(t_all));
+  return 0;
+}
+
+// ---- sweep ------------------------------------------------------------------------------------------------------
+// One threshold-0 build, then every threshold and precision pruned from it: memory vs error without re-solving.
+int cmd_sweep(const std::string& scene_path, const std::vector<double>& thresholds, int samples, int threads,
+              const std::string& csv_path) {
+  scene::Scene sc = scene::load_scene(scene_path);
+  sc.threshold = 0;
+  sc.precision = bank::Precision::kFloat64;
+  if (samples > 0) sc.check_samples = samples;
+  const scene::Model model = scene::build_model(sc);
+  builder::BuildOptions opt;
+  opt.threads = threads;
+  const auto t0 = Clock::now();
+  const builder::BuildResult full = builder::build_bank(model, opt);
+  const double build_s = since(t0);
+  const builder::BankRef ref = builder::BankRef::of(full.data);
+  const double unpruned64 = double(full.data.num_blocks_unpruned) * (9 * 8 + 4);
+  std::printf("sweep %s: %zu candidates x %zu stored nodes, %d sampled contacts (sizes 1/2/5/20), threshold-0 "
+              "build %.2f s\n",
+              scene_path.c_str(), model.candidates.size(), model.stored.size(), int(full.samples.size()), build_s);
+  std::printf("%-10s %-8s %12s %10s %8s %10s %10s %10s %10s %10s %10s\n", "threshold", "precision", "blocks",
+              "memory", "saved", "disp_max", "disp_rms", "rms_worst", "disp_l2", "force", "f_nodes");
+  std::string csv = "threshold,precision,blocks,blocks_unpruned,bytes,saved_vs_float64,disp_max,disp_rms,"
+                    "disp_rms_worst,disp_l2,force_max,force_rms,force_nodes_max\n";
+  for (double t : thresholds) {
+    const bank::BankData pruned = builder::prune_bank(full.data, t);
+    for (auto prec : {bank::Precision::kFloat64, bank::Precision::kFloat32}) {
+      builder::BankRef b = builder::BankRef::of(pruned);
+      std::vector<float> f32;
+      if (prec == bank::Precision::kFloat32) {
+        f32.assign(pruned.blocks.begin(), pruned.blocks.end());
+        b.blocks_f64 = {};
+        b.blocks_f32 = f32;
+      }
+      const builder::PruningError e = builder::pruning_error(ref, b, full.samples);
+      const double bytes = double(pruned.block_node.size()) * (9 * (prec == bank::Precision::kFloat32 ? 4 : 8) + 4);
+      const double saved = 1.0 - bytes / unpruned64;
+      std::printf("%-10g %-8s %12zu %10s %7.1f%% %9.3g%% %9.3g%% %9.3g%% %9.3g%% %9.3g%% %9.3g%%\n", t,
+                  precision_name(prec).c_str(), pruned.block_node.size(), builder::human_bytes(bytes).c_str(),
+                  100 * saved, 100 * e.disp_max, 100 * e.disp_rms, 100 * e.disp_rms_worst, 100 * e.disp_l2,
+                  100 * e.force_max, 100 * e.force_nodes_max);
+      char line[400];
+      std::snprintf(line, sizeof line, "%g,%s,%zu,%llu,%.0f,%.6f,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g\n", t,
+                    precision_name(prec).c_str(), pruned.block_node.size(),
+                    static_cast<unsigned long long>(full.data.num_blocks_unpruned), bytes, saved, e.disp_max,
+                    e.disp_rms, e.disp_rms_worst, e.disp_l2, e.force_max, e.force_rms, e.force_nodes_max);
+      csv += line;
+    }
+  }
+  std::printf("(memory = blocks + indices; saved is against the unpruned float64 bank; errors against it, "
+              "displacements in units of each contact's largest displacement)\n");
+  if (!csv_path.empty()) {
+    const std::string tmp = csv_path + ".tmp";
+    FILE* f = std::fopen(tmp.c_str(), "w");
+    if (!f || std::fputs(csv.c_str(), f) < 0 || std::fclose(f) != 0) throw InputError(csv_path + ": cannot write");
+    fs::rename(tmp, csv_path);
+  }
   return 0;
 }
 
@@ -327,6 +391,16 @@ int main(int argc, char** argv) {
   build->add_flag("--fix-orientation", fix, "flip inverted tets (mesh.fix_orientation)");
   build->add_flag("-q,--quiet", quiet, "no progress output");
 
+  std::vector<double> sweep_t = {0, 1e-4, 3e-4, 1e-3, 3e-3, 1e-2, 2e-2, 3e-2, 1e-1};
+  std::string csv_path;
+  int sweep_samples = 0;
+  auto* sweep = app.add_subcommand("sweep", "memory and error vs pruning threshold and precision, from one build");
+  sweep->add_option("scene", scene_path, "scene file (TOML)")->required()->check(CLI::ExistingFile);
+  sweep->add_option("--thresholds", sweep_t, "thresholds to try")->delimiter(',');
+  sweep->add_option("--samples", sweep_samples, "sampled contacts (default: the scene's check.samples)");
+  sweep->add_option("--threads", threads, "solver threads")->check(CLI::Range(1, 64));
+  sweep->add_option("--csv", csv_path, "also write the table as CSV");
+
   auto* info = app.add_subcommand("info", "describe what a bank holds");
   info->add_option("bank", bank_path, "bank file")->required();
   info->add_flag("--json", json, "JSON on stdout");
@@ -365,6 +439,7 @@ int main(int argc, char** argv) {
   }
   try {
     if (*build) return cmd_build(scene_path, out, threshold, precision, threads, fix, quiet);
+    if (*sweep) return cmd_sweep(scene_path, sweep_t, sweep_samples, threads, csv_path);
     if (*info) return cmd_info(bank_path, json);
     if (*check) return cmd_check(bank_path, scene_path, samples, sizes, seed, tolerance, json);
     if (*query) return cmd_query(bank_path, q_nodes, q_disp, q_show, show_all);

@@ -23,20 +23,10 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
-// Spectral norm of a 3x3 block; Frobenius bounds decide most cases without an eigen-solve.
 double spectral_norm(const Eigen::Matrix3d& c) {
-  const Eigen::Matrix3d ctc = c.transpose() * c;
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
-  es.computeDirect(ctc, Eigen::EigenvaluesOnly);
-  return std::sqrt(std::max(0.0, es.eigenvalues()[2]));
-}
-
-bool keep_block(const Eigen::Matrix3d& c, double limit) {
-  if (limit <= 0) return c.squaredNorm() > 0;  // threshold 0: drop only exact zeros
-  const double fro = c.norm();
-  if (fro < limit) return false;                    // ||C||_2 <= ||C||_F
-  if (fro >= limit * std::sqrt(3.0)) return true;   // ||C||_2 >= ||C||_F / sqrt(3)
-  return spectral_norm(c) >= limit;
+  double v[9];
+  for (int i = 0; i < 9; ++i) v[i] = c(i / 3, i % 3);
+  return spectral_norm3(v);
 }
 
 struct CandidateResult {
@@ -154,8 +144,11 @@ BuildResult build_bank(const scene::Model& model, const BuildOptions& opt) {
   say("assembled K: " + std::to_string(model.num_dofs) + " DOFs, " + std::to_string(k_upper.nonZeros()) +
       " non-zeros (upper)");
 
-  // 2. Factor.
+  // 2. Factor. BLAS is single-threaded here and in the solves (parallelism comes from our own solver threads):
+  //    OpenBLAS's threaded kernels round differently with the thread count, which is process-global state, so
+  //    anything else makes the bank depend on --threads and on whatever ran earlier in the process.
   t0 = Clock::now();
+  set_blas_threads(1);
   CholmodFactor factor(k_upper);
   if (!factor.ok()) {
     const std::int64_t col = factor.not_pd_column();
@@ -182,7 +175,6 @@ BuildResult build_bank(const scene::Model& model, const BuildOptions& opt) {
   std::vector<CandidateResult> cr(num_cand);
   const int threads = std::max(1, std::min<int>(opt.threads, static_cast<int>((num_cand + 7) / 8)));
   const std::size_t per = static_cast<std::size_t>(std::max(1, opt.candidates_per_solve));
-  set_blas_threads(threads > 1 ? 1 : 2);  // our threads or BLAS threads, not both
   std::atomic<std::size_t> next{0}, done{0};
   std::atomic<std::int64_t> solve_ns{0}, prune_ns{0};
   const double threshold = sc.threshold;
@@ -222,12 +214,13 @@ BuildResult build_bank(const scene::Model& model, const BuildOptions& opt) {
         for (std::size_t k = 0; k < num_stored; ++k) {
           const std::int32_t dof = model.dof_of[model.stored[k]];
           if (dof < 0) continue;  // fixed: never moves
-          const Eigen::Matrix3d m = blk(static_cast<std::size_t>(dof));
-          if (keep_full[c])
-            for (int i = 0; i < 9; ++i) r.full[9 * k + static_cast<std::size_t>(i)] = m(i / 3, i % 3);
+          double m[9];  // row-major C_kn
+          for (std::size_t i = 0; i < 3; ++i)
+            for (std::size_t j = 0; j < 3; ++j) m[3 * i + j] = col[j][static_cast<std::size_t>(dof) + i];
+          if (keep_full[c]) std::copy(m, m + 9, r.full.begin() + static_cast<std::ptrdiff_t>(9 * k));
           if (k == own_stored || keep_block(m, limit)) {
             r.nodes.push_back(static_cast<std::uint32_t>(k));
-            for (int i = 0; i < 9; ++i) r.blocks.push_back(m(i / 3, i % 3));
+            r.blocks.insert(r.blocks.end(), m, m + 9);
           }
         }
       }
@@ -258,54 +251,7 @@ BuildResult build_bank(const scene::Model& model, const BuildOptions& opt) {
   res.timing.solve_cpu_s = static_cast<double>(solve_ns.load()) * 1e-9;
   res.timing.prune_cpu_s = static_cast<double>(prune_ns.load()) * 1e-9;
 
-  // 5. Symmetric closure of the candidate-candidate blocks. Each column was pruned against its own ||C_nn||, so
-  //    near a stiff region C_kn can be dropped from n's list while C_nk survives in k's. Maxwell-Betti gives the
-  //    missing block for free (C_kn = C_nk^T): restore it, so a pair of candidates is kept when either test keeps
-  //    it and the contact matrix C_SS the loop solves stays symmetric and complete.
-  {
-    std::vector<std::vector<std::pair<std::uint32_t, std::array<double, 9>>>> add(num_cand);
-    for (std::size_t c = 0; c < num_cand; ++c) {
-      const auto own = static_cast<std::uint32_t>(stored_of[model.candidates[c]]);
-      for (std::size_t b = 0; b < cr[c].nodes.size(); ++b) {
-        const std::uint32_t k = cr[c].nodes[b];
-        const std::int32_t other = cand_of[model.stored[k]];
-        if (other < 0 || static_cast<std::size_t>(other) == c) continue;
-        const auto& on = cr[static_cast<std::size_t>(other)].nodes;
-        if (std::binary_search(on.begin(), on.end(), own)) continue;
-        std::array<double, 9> t{};  // C_{own,other} = C_{k,c}^T
-        for (int i = 0; i < 3; ++i)
-          for (int j = 0; j < 3; ++j) t[static_cast<std::size_t>(3 * i + j)] = cr[c].blocks[9 * b + static_cast<std::size_t>(3 * j + i)];
-        add[static_cast<std::size_t>(other)].emplace_back(own, t);
-      }
-    }
-    for (std::size_t c = 0; c < num_cand; ++c) {
-      if (add[c].empty()) continue;
-      auto& r = cr[c];
-      std::vector<std::uint32_t> nodes;
-      std::vector<double> blocks;
-      nodes.reserve(r.nodes.size() + add[c].size());
-      blocks.reserve(r.blocks.size() + 9 * add[c].size());
-      std::sort(add[c].begin(), add[c].end(), [](const auto& a, const auto& b) { return a.first < b.first; });
-      std::size_t i = 0, j = 0;
-      while (i < r.nodes.size() || j < add[c].size()) {
-        if (j == add[c].size() || (i < r.nodes.size() && r.nodes[i] < add[c][j].first)) {
-          nodes.push_back(r.nodes[i]);
-          blocks.insert(blocks.end(), r.blocks.begin() + static_cast<std::ptrdiff_t>(9 * i),
-                        r.blocks.begin() + static_cast<std::ptrdiff_t>(9 * i + 9));
-          ++i;
-        } else {
-          nodes.push_back(add[c][j].first);
-          blocks.insert(blocks.end(), add[c][j].second.begin(), add[c][j].second.end());
-          ++j;
-        }
-      }
-      r.nodes = std::move(nodes);
-      r.blocks = std::move(blocks);
-      res.blocks_restored += add[c].size();
-    }
-  }
-
-  // 6. Assemble the bank data.
+  // 5. Assemble the bank data.
   bank::BankData& d = res.data;
   d.precision = sc.precision;
   d.threshold = threshold;
@@ -368,11 +314,12 @@ BuildResult build_bank(const scene::Model& model, const BuildOptions& opt) {
     std::vector<std::uint32_t>().swap(r.nodes);
     std::vector<double>().swap(r.blocks);
   }
+  res.blocks_restored = close_symmetric(d);
   const std::size_t scalar = sc.precision == bank::Precision::kFloat32 ? 4 : 8;
   res.bytes_unpruned = d.num_blocks_unpruned * (9 * scalar + 4);
   res.bytes_pruned = d.block_node.size() * (9 * scalar + 4);
 
-  // 7. What pruning and precision cost, on the sampled contacts: bank as written vs the unpruned float64 blocks.
+  // 6. What pruning and precision cost, on the sampled contacts: bank as written vs the unpruned float64 blocks.
   t0 = Clock::now();
   if (!res.samples.empty()) {
     bank::BankData full;  // the sampled candidates' full columns, as a tiny bank of their own
@@ -397,7 +344,6 @@ BuildResult build_bank(const scene::Model& model, const BuildOptions& opt) {
                                                    ? static_cast<std::int32_t>(remap[static_cast<std::uint32_t>(sn.candidate)])
                                                    : -1;
     // The bank as the loop will see it: pruned, and rounded to the stored precision.
-    bank::BankData as_written;
     std::vector<float> f32;
     BankRef written = BankRef::of(d);
     if (sc.precision == bank::Precision::kFloat32) {
@@ -405,20 +351,7 @@ BuildResult build_bank(const scene::Model& model, const BuildOptions& opt) {
       written.blocks_f64 = {};
       written.blocks_f32 = f32;
     }
-    const BankRef ref = BankRef::of(full);
-    double fsum = 0;
-    for (const auto& s : res.samples) {
-      const Response exact = bank_response(ref, s, true);
-      const Response got = bank_response(written, s, true);
-      const ResponseError e = compare(got, exact);
-      res.error.disp_max = std::max(res.error.disp_max, e.disp_max);
-      res.error.disp_rms = std::max(res.error.disp_rms, e.disp_rms);
-      res.error.disp_l2 = std::max(res.error.disp_l2, e.disp_l2);
-      res.error.force_max = std::max(res.error.force_max, e.force);
-      fsum += e.force * e.force;
-    }
-    res.error.samples = static_cast<int>(res.samples.size());
-    res.error.force_rms = std::sqrt(fsum / static_cast<double>(res.samples.size()));
+    res.error = pruning_error(BankRef::of(full), written, res.samples);
   }
   res.timing.evaluate_s = seconds_since(t0);
   return res;
@@ -454,7 +387,8 @@ std::string provenance_json(const scene::Model& model, const BuildResult& r) {
     << ", \"stored\": " << model.stored.size() << ", \"blocks\": " << r.data.block_node.size()
     << ", \"blocks_unpruned\": " << r.data.num_blocks_unpruned << ", \"factor_nnz\": " << r.factor_nnz << "},\n";
   o << "  \"pruning_error\": {\"samples\": " << r.error.samples << ", \"disp_max\": " << r.error.disp_max
-    << ", \"disp_rms\": " << r.error.disp_rms << ", \"disp_l2\": " << r.error.disp_l2 << ", \"force_max\": " << r.error.force_max
+    << ", \"disp_rms\": " << r.error.disp_rms << ", \"disp_rms_worst\": " << r.error.disp_rms_worst
+    << ", \"disp_l2\": " << r.error.disp_l2 << ", \"force_max\": " << r.error.force_max
     << ", \"force_rms\": " << r.error.force_rms << "},\n";
   o << "  \"timing_s\": {\"model\": " << r.timing.model_s << ", \"assembly\": " << r.timing.assembly_s
     << ", \"factor\": " << r.timing.factor_s << ", \"solve\": " << r.timing.solve_s

@@ -169,6 +169,12 @@ ResponseError compare(const Response& got, const Response& ref) {
     fr += ref.force_n[i].squaredNorm();
   }
   e.force = fr > 0 ? std::sqrt(fe / fr) : std::sqrt(fe);
+  Eigen::Vector3d tg = Eigen::Vector3d::Zero(), tr = Eigen::Vector3d::Zero();
+  for (std::size_t i = 0; i < ref.force_n.size(); ++i) {
+    tg += got.force_n[i];
+    tr += ref.force_n[i];
+  }
+  e.force_total = tr.norm() > 0 ? (tg - tr).norm() / tr.norm() : (tg - tr).norm();
   if (!ref.disp_m.empty() && got.disp_m.size() == ref.disp_m.size()) {
     // Nodes that cannot move (fixed) are exactly zero in both and are left out of the mean.
     double emax = 0, umax = 0, e2 = 0, u2 = 0;
@@ -186,6 +192,7 @@ ResponseError compare(const Response& got, const Response& ref) {
     e.disp_max = emax / scale;
     e.disp_rms = moving ? std::sqrt(e2 / static_cast<double>(moving)) / scale : 0.0;
     e.disp_l2 = u2 > 0 ? std::sqrt(e2 / u2) : std::sqrt(e2);
+    e.moving = moving;
   }
   return e;
 }

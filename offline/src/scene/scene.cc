@@ -35,7 +35,8 @@ void reject_unknown(const Ctx& c, const toml::table& t, const std::string& table
 
 double get_number(const Ctx& c, const toml::node& n, const std::string& key) {
   if (!n.is_number()) c.fail(n, key + " must be a number");
-  const double v = *n.value<double>();
+  // value<double>() is empty for an integer no double represents exactly (above 2^53): round it instead.
+  const double v = n.is_integer() ? static_cast<double>(n.as_integer()->get()) : n.as_floating_point()->get();
   if (!std::isfinite(v)) c.fail(n, key + " must be finite");
   return v;
 }

@@ -32,13 +32,16 @@ struct Timing {
 };
 
 /// The error that pruning and precision cost, measured on sampled contacts against the unpruned float64 blocks.
+/// Displacements are in units of each sample's largest displacement (see ResponseError).
 struct PruningError {
   int samples = 0;
-  double disp_max = 0;   ///< worst sample of ResponseError::disp_max
-  double disp_rms = 0;   ///< worst sample of ResponseError::disp_rms
-  double disp_l2 = 0;    ///< worst sample of ResponseError::disp_l2
-  double force_max = 0;  ///< worst sample of |f - f*| / |f*|
-  double force_rms = 0;  ///< RMS over samples of |f - f*| / |f*|
+  double disp_max = 0;        ///< worst node of the worst sample
+  double disp_rms = 0;        ///< RMS over the moving nodes of all samples
+  double disp_rms_worst = 0;  ///< the worst sample's RMS
+  double disp_l2 = 0;         ///< worst sample of the relative L2 error of the whole field
+  double force_max = 0;       ///< worst sample of the rendered (total) force error |sum f - sum f*| / |sum f*|
+  double force_rms = 0;       ///< RMS over samples of the rendered force error
+  double force_nodes_max = 0;  ///< worst sample of the per-node force error |f - f*| / |f*| (stacked)
 };
 
 struct BuildResult {
@@ -63,6 +66,16 @@ std::vector<ContactSet> sample_contacts(const scene::Model& model, int count, st
 
 /// The provenance JSON written into the bank (hashes, parameters, counts, timing, tool version, build time).
 std::string provenance_json(const scene::Model& model, const BuildResult& r);
+
+/// Pruning rule: keep a block when ||C||_2 >= limit (limit = threshold * ||C_nn||); limit 0 keeps all non-zero.
+bool keep_block(const double c[9], double limit);
+double spectral_norm3(const double c[9]);
+/// Restores candidate-pair blocks dropped on one side only (C_kn = C_nk^T). Returns how many were added.
+std::uint64_t close_symmetric(bank::BankData& d);
+/// A copy of a threshold-0 bank pruned at `threshold` by exactly the builder's rule (with the closure).
+bank::BankData prune_bank(const bank::BankData& full, double threshold);
+/// Errors of `bank` against `reference` (the unpruned float64 blocks) on the sampled contacts.
+PruningError pruning_error(const BankRef& reference, const BankRef& bank, const std::vector<ContactSet>& samples);
 
 /// "12.3 MiB"
 std::string human_bytes(double bytes);

@@ -64,9 +64,11 @@ class DirectSolver {
 ///                                                           largest displacement is the one the tool imposes)
 ///  disp_l2  = sqrt(sum_k |u_k - u*_k|^2 / sum_k |u*_k|^2)  (relative L2 of the whole field: stricter, since
 ///                                                           the far field is many small values)
-///  force    = |f - f*| / |f*| over the stacked contact forces.
+///  force    = |f - f*| / |f*| over the stacked per-node contact forces (how the load is spread);
+///  force_total = |sum f - sum f*| / |sum f*|: the force the device renders (feedback = -sum f).
 struct ResponseError {
-  double disp_max = 0, disp_rms = 0, disp_l2 = 0, force = 0;
+  double disp_max = 0, disp_rms = 0, disp_l2 = 0, force = 0, force_total = 0;
+  std::size_t moving = 0;  ///< stored nodes that move (the RMS is over these)
 };
 ResponseError compare(const Response& got, const Response& ref);
 

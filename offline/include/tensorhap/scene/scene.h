@@ -63,7 +63,7 @@ struct Scene {
   Region touchable;             ///< default: the whole surface
   bool store_all_nodes = false;  ///< storage.nodes = "all" (else "surface")
   std::optional<Region> store_extra;
-  double threshold = 1e-3;
+  double threshold = 1e-2;  // meets 1% RMS displacement, 0.5% force on liver_fine (docs/benchmarks.md)
   bank::Precision precision = bank::Precision::kFloat64;
   int check_samples = 6;  ///< sampled contacts the builder uses to report the pruning error
   std::uint64_t check_seed = 1;
