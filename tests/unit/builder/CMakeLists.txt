@@ -4,3 +4,5 @@ foreach(t IN LISTS tests)
   get_filename_component(n ${t} NAME_WE)
   th_test(builder_${n} SOURCES ${t} LIBS tensorhap::builder)
 endforeach()
+# cli_test runs the tool as a process.
+add_dependencies(builder_cli_test tensorhap-build)

@@ -2,14 +2,15 @@
 // scene-level tests can point a scene at them.
 #pragma once
 
+#include <unistd.h>
 #include <Eigen/Dense>
 #include <array>
 #include <cstdint>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <random>
 #include <string>
-#include <unistd.h>
 
 #include "tensorhap/mesh/mesh.h"
 
@@ -88,6 +89,49 @@ inline std::filesystem::path temp_dir(const std::string& name) {
 inline void write_text(const std::filesystem::path& p, const std::string& s) {
   std::ofstream f(p, std::ios::binary);
   f << s;
+}
+
+/// Writes a mesh as Gmsh MSH 2.2 ASCII: $PhysicalNames from m.tag_names (dimension 2 for names used by triangles,
+/// else 3), then nodes, the file triangles (type 2) and the tets (type 4), each with tags (physical, elementary).
+inline void write_gmsh22(const std::filesystem::path& path, const mesh::Mesh& m) {
+  std::ofstream f(path);
+  f.precision(17);
+  f << "$MeshFormat\n2.2 0 8\n$EndMeshFormat\n";
+  if (!m.tag_names.empty()) {
+    f << "$PhysicalNames\n" << m.tag_names.size() << "\n";
+    for (const auto& [tag, name] : m.tag_names) {
+      bool on_triangles = false;
+      for (const auto& t : m.triangles) on_triangles = on_triangles || t.tag == tag;
+      f << (on_triangles ? 2 : 3) << " " << tag << " \"" << name << "\"\n";
+    }
+    f << "$EndPhysicalNames\n";
+  }
+  f << "$Nodes\n" << m.nodes.size() << "\n";
+  for (std::size_t i = 0; i < m.nodes.size(); ++i)
+    f << i + 1 << " " << m.nodes[i].x() << " " << m.nodes[i].y() << " " << m.nodes[i].z() << "\n";
+  f << "$EndNodes\n$Elements\n" << m.triangles.size() + m.tets.size() << "\n";
+  std::size_t id = 1;
+  for (const auto& t : m.triangles)
+    f << id++ << " 2 2 " << t.tag << " " << t.tag << " " << t.v[0] + 1 << " " << t.v[1] + 1 << " " << t.v[2] + 1
+      << "\n";
+  for (std::size_t e = 0; e < m.tets.size(); ++e) {
+    const auto& t = m.tets[e];
+    const std::int32_t tag = e < m.tet_tags.size() ? m.tet_tags[e] : 0;
+    f << id++ << " 4 2 " << tag << " " << tag << " " << t[0] + 1 << " " << t[1] + 1 << " " << t[2] + 1 << " "
+      << t[3] + 1 << "\n";
+  }
+  f << "$EndElements\n";
+}
+
+/// Node position of grid point (i, j, k) in box_mesh(nx, ny, nz, ...).
+inline std::uint32_t box_node(int nx, int ny, int i, int j, int k) {
+  return static_cast<std::uint32_t>(i + (nx + 1) * (j + (ny + 1) * k));
+}
+
+/// The whole file as a string (empty when it cannot be read).
+inline std::string read_text(const std::filesystem::path& p) {
+  std::ifstream f(p, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>());
 }
 
 }  // namespace tensorhap::fixtures
