@@ -201,8 +201,16 @@ int cmd_sweep(const std::string& scene_path, const std::vector<double>& threshol
 }
 
 // ---- info -------------------------------------------------------------------------------------------------------
-int cmd_info(const std::string& path, bool json) {
+int cmd_info(const std::string& path, bool json, bool list_candidates) {
   const bank::Bank b = bank::Bank::open(path, false);
+  if (list_candidates) {  // one line per candidate: mesh position, file id, rest position (m), outward normal
+    for (const auto& c : b.candidates()) {
+      const auto& n = b.nodes()[c.stored_index];
+      std::printf("%u %lld %.9g %.9g %.9g %.6f %.6f %.6f\n", n.mesh_index, static_cast<long long>(n.file_id),
+                  n.position[0], n.position[1], n.position[2], n.normal[0], n.normal[1], n.normal[2]);
+    }
+    return 0;
+  }
   const auto& h = b.header();
   std::size_t surface = 0, fixed = 0, springs = 0;
   for (const auto& n : b.nodes()) {
@@ -404,6 +412,9 @@ int main(int argc, char** argv) {
   auto* info = app.add_subcommand("info", "describe what a bank holds");
   info->add_option("bank", bank_path, "bank file")->required();
   info->add_flag("--json", json, "JSON on stdout");
+  bool list_candidates = false;
+  info->add_flag("--candidates", list_candidates,
+                 "list the contact candidates: node, file id, x y z (m), outward normal");
 
   int samples = 8;
   std::vector<int> sizes = {1, 2, 5, 20};
@@ -440,7 +451,7 @@ int main(int argc, char** argv) {
   try {
     if (*build) return cmd_build(scene_path, out, threshold, precision, threads, fix, quiet);
     if (*sweep) return cmd_sweep(scene_path, sweep_t, sweep_samples, threads, csv_path);
-    if (*info) return cmd_info(bank_path, json);
+    if (*info) return cmd_info(bank_path, json, list_candidates);
     if (*check) return cmd_check(bank_path, scene_path, samples, sizes, seed, tolerance, json);
     if (*query) return cmd_query(bank_path, q_nodes, q_disp, q_show, show_all);
     if (*meshc) return cmd_mesh(mesh_path, fix);

@@ -6,3 +6,6 @@ foreach(t IN LISTS tests)
 endforeach()
 # cli_test runs the tool as a process.
 add_dependencies(builder_cli_test tensorhap-build)
+# Real-size meshes (gmsh beams up to 44k tets, the 5569-node liver): still run by scripts/test, but left out of
+# the sanitizer pass, where they would take minutes.
+set_tests_properties(builder_convergence_test builder_pruning_liver_test PROPERTIES LABELS "unit;slow")
