@@ -123,21 +123,22 @@ int cmd_build(const std::string& scene_path, std::string out, const std::vector<
               static_cast<unsigned long long>(r.data.num_blocks_unpruned), saved,
               builder::human_bytes(double(r.bytes_unpruned)).c_str(),
               builder::human_bytes(double(r.bytes_pruned)).c_str(), builder::human_bytes(double(file_bytes)).c_str());
-  std::printf("  error        on %d sampled contacts (vs unpruned float64, %% of the largest displacement): "
-              "displacement max %.3g%%, RMS %.3g%% (worst sample %.3g%%, relative L2 %.3g%%); force max %.3g%%, "
-              "RMS %.3g%% (per-node max %.3g%%)\n",
-              r.error.samples, 100 * r.error.disp_max, 100 * r.error.disp_rms, 100 * r.error.disp_rms_worst,
-              100 * r.error.disp_l2, 100 * r.error.force_max, 100 * r.error.force_rms,
-              100 * r.error.force_nodes_max);
+  std::printf(
+      "  error        on %d sampled contacts (vs unpruned float64, %% of the largest displacement): "
+      "displacement max %.3g%%, RMS %.3g%% (worst sample %.3g%%, relative L2 %.3g%%); force max %.3g%%, "
+      "RMS %.3g%% (per-node max %.3g%%)\n",
+      r.error.samples, 100 * r.error.disp_max, 100 * r.error.disp_rms, 100 * r.error.disp_rms_worst,
+      100 * r.error.disp_l2, 100 * r.error.force_max, 100 * r.error.force_rms, 100 * r.error.force_nodes_max);
   if (r.blocks_restored)
     std::printf("  symmetry     %llu candidate-pair blocks kept from their transposes (C_kn = C_nk^T)\n",
                 static_cast<unsigned long long>(r.blocks_restored));
   std::printf("  factor       %llu non-zeros in L\n", static_cast<unsigned long long>(r.factor_nnz));
-  std::printf("  time         model %.3f s, assembly %.3f s, factorization %.3f s, solves %.3f s "
-              "(CHOLMOD %.2f s + blocks/pruning %.2f s thread time, %d threads), error report %.3f s, write %.3f s; "
-              "total %.3f s\n",
-              t.model_s, t.assembly_s, t.factor_s, t.solve_s, t.solve_cpu_s, t.prune_cpu_s, threads, t.evaluate_s,
-              t.write_s, since(t_all));
+  std::printf(
+      "  time         model %.3f s, assembly %.3f s, factorization %.3f s, solves %.3f s "
+      "(CHOLMOD %.2f s + blocks/pruning %.2f s thread time, %d threads), error report %.3f s, write %.3f s; "
+      "total %.3f s\n",
+      t.model_s, t.assembly_s, t.factor_s, t.solve_s, t.solve_cpu_s, t.prune_cpu_s, threads, t.evaluate_s, t.write_s,
+      since(t_all));
   return 0;
 }
 
@@ -157,13 +158,15 @@ int cmd_sweep(const std::string& scene_path, const std::vector<double>& threshol
   const double build_s = since(t0);
   const builder::BankRef ref = builder::BankRef::of(full.data);
   const double unpruned64 = double(full.data.num_blocks_unpruned) * (9 * 8 + 4);
-  std::printf("sweep %s: %zu candidates x %zu stored nodes, %d sampled contacts (sizes 1/2/5/20), threshold-0 "
-              "build %.2f s\n",
-              scene_path.c_str(), model.candidates.size(), model.stored.size(), int(full.samples.size()), build_s);
-  std::printf("%-10s %-8s %12s %10s %8s %10s %10s %10s %10s %10s %10s\n", "threshold", "precision", "blocks",
-              "memory", "saved", "disp_max", "disp_rms", "rms_worst", "disp_l2", "force", "f_nodes");
-  std::string csv = "threshold,precision,blocks,blocks_unpruned,bytes,saved_vs_float64,disp_max,disp_rms,"
-                    "disp_rms_worst,disp_l2,force_max,force_rms,force_nodes_max\n";
+  std::printf(
+      "sweep %s: %zu candidates x %zu stored nodes, %d sampled contacts (sizes 1/2/5/20), threshold-0 "
+      "build %.2f s\n",
+      scene_path.c_str(), model.candidates.size(), model.stored.size(), int(full.samples.size()), build_s);
+  std::printf("%-10s %-8s %12s %10s %8s %10s %10s %10s %10s %10s %10s\n", "threshold", "precision", "blocks", "memory",
+              "saved", "disp_max", "disp_rms", "rms_worst", "disp_l2", "force", "f_nodes");
+  std::string csv =
+      "threshold,precision,blocks,blocks_unpruned,bytes,saved_vs_float64,disp_max,disp_rms,"
+      "disp_rms_worst,disp_l2,force_max,force_rms,force_nodes_max\n";
   for (double t : thresholds) {
     const bank::BankData pruned = builder::prune_bank(full.data, t);
     for (auto prec : {bank::Precision::kFloat64, bank::Precision::kFloat32}) {
@@ -189,8 +192,9 @@ int cmd_sweep(const std::string& scene_path, const std::vector<double>& threshol
       csv += line;
     }
   }
-  std::printf("(memory = blocks + indices; saved is against the unpruned float64 bank; errors against it, "
-              "displacements in units of each contact's largest displacement)\n");
+  std::printf(
+      "(memory = blocks + indices; saved is against the unpruned float64 bank; errors against it, "
+      "displacements in units of each contact's largest displacement)\n");
   if (!csv_path.empty()) {
     const std::string tmp = csv_path + ".tmp";
     FILE* f = std::fopen(tmp.c_str(), "w");
@@ -219,20 +223,20 @@ int cmd_info(const std::string& path, bool json, bool list_candidates) {
     springs += (n.flags & bank::kNodeSpring) != 0;
   }
   if (json) {
-    std::printf("{\"file\": %s, \"bytes\": %zu, \"version\": \"%u.%u\", \"precision\": \"%s\", \"threshold\": %s, "
-                "\"mesh_nodes\": %llu, \"mesh_tets\": %llu, \"stored\": %llu, \"triangles\": %llu, \"candidates\": %llu, "
-                "\"blocks\": %llu, \"blocks_unpruned\": %llu, \"provenance\": %.*s}\n",
-                json_str(path).c_str(), b.file_bytes(), h.version_major, h.version_minor,
-                precision_name(b.precision()).c_str(), num(h.threshold).c_str(),
-                static_cast<unsigned long long>(h.num_mesh_nodes), static_cast<unsigned long long>(h.num_mesh_tets),
-                static_cast<unsigned long long>(h.num_stored), static_cast<unsigned long long>(h.num_triangles),
-                static_cast<unsigned long long>(h.num_candidates), static_cast<unsigned long long>(h.num_blocks),
-                static_cast<unsigned long long>(h.num_blocks_unpruned), static_cast<int>(b.provenance().size()),
-                b.provenance().data());
+    std::printf(
+        "{\"file\": %s, \"bytes\": %zu, \"version\": \"%u.%u\", \"precision\": \"%s\", \"threshold\": %s, "
+        "\"mesh_nodes\": %llu, \"mesh_tets\": %llu, \"stored\": %llu, \"triangles\": %llu, \"candidates\": %llu, "
+        "\"blocks\": %llu, \"blocks_unpruned\": %llu, \"provenance\": %.*s}\n",
+        json_str(path).c_str(), b.file_bytes(), h.version_major, h.version_minor, precision_name(b.precision()).c_str(),
+        num(h.threshold).c_str(), static_cast<unsigned long long>(h.num_mesh_nodes),
+        static_cast<unsigned long long>(h.num_mesh_tets), static_cast<unsigned long long>(h.num_stored),
+        static_cast<unsigned long long>(h.num_triangles), static_cast<unsigned long long>(h.num_candidates),
+        static_cast<unsigned long long>(h.num_blocks), static_cast<unsigned long long>(h.num_blocks_unpruned),
+        static_cast<int>(b.provenance().size()), b.provenance().data());
     return 0;
   }
-  std::printf("bank %s: %s, format %u.%u, checksum ok\n", path.c_str(), builder::human_bytes(double(b.file_bytes())).c_str(),
-              h.version_major, h.version_minor);
+  std::printf("bank %s: %s, format %u.%u, checksum ok\n", path.c_str(),
+              builder::human_bytes(double(b.file_bytes())).c_str(), h.version_major, h.version_minor);
   std::printf("  mesh         %llu nodes, %llu tets, size %.4g m\n", static_cast<unsigned long long>(h.num_mesh_nodes),
               static_cast<unsigned long long>(h.num_mesh_tets), h.length_scale_m);
   std::printf("  stored nodes %llu (%zu surface, %zu fixed, %zu with springs); %llu surface triangles\n",
@@ -280,10 +284,11 @@ int cmd_check(const std::string& path, std::string scene_path, int samples, cons
   }
   const bool pass = tolerance <= 0 || (worst_u <= tolerance && worst_f <= tolerance);
   if (json) {
-    std::printf("{\"bank\": %s, \"samples\": %zu, \"disp_max_rel\": %s, \"disp_rms_rel\": %s, \"force_max_rel\": %s, "
-                "\"tolerance\": %s, \"pass\": %s}\n",
-                json_str(path).c_str(), sets.size(), num(worst_u).c_str(), num(worst_rms).c_str(), num(worst_f).c_str(),
-                num(tolerance).c_str(), pass ? "true" : "false");
+    std::printf(
+        "{\"bank\": %s, \"samples\": %zu, \"disp_max_rel\": %s, \"disp_rms_rel\": %s, \"force_max_rel\": %s, "
+        "\"tolerance\": %s, \"pass\": %s}\n",
+        json_str(path).c_str(), sets.size(), num(worst_u).c_str(), num(worst_rms).c_str(), num(worst_f).c_str(),
+        num(tolerance).c_str(), pass ? "true" : "false");
   } else {
     std::printf("check %s against a direct sparse solve of the full system (%zu sampled contacts):\n%s", path.c_str(),
                 sets.size(), rows.c_str());
@@ -366,8 +371,8 @@ int cmd_mesh(const std::string& path, bool fix) {
     r = mesh::check_mesh(m);
   }
   const auto& q = r.quality;
-  std::printf("mesh %s (%s): %zu nodes, %zu tets, %zu tagged triangles\n", path.c_str(), m.format.c_str(), m.num_nodes(),
-              m.num_tets(), m.triangles.size());
+  std::printf("mesh %s (%s): %zu nodes, %zu tets, %zu tagged triangles\n", path.c_str(), m.format.c_str(),
+              m.num_nodes(), m.num_tets(), m.triangles.size());
   if (flipped) std::printf("  flipped %zu inverted tets\n", flipped);
   std::printf("  volume %.6g (file units^3), tet volume %.3g .. %.3g, edges %.3g .. %.3g\n", q.total_volume,
               q.min_volume, q.max_volume, q.min_edge, q.max_edge);
@@ -390,11 +395,13 @@ int main(int argc, char** argv) {
   std::vector<double> threshold;
   int threads = 2;
   bool fix = false, quiet = false, json = false, show_all = false;
-  auto* build = app.add_subcommand("build", "build the bank of a scene (progress and timing on stderr, report on stdout)");
+  auto* build =
+      app.add_subcommand("build", "build the bank of a scene (progress and timing on stderr, report on stdout)");
   build->add_option("scene", scene_path, "scene file (TOML)")->required()->check(CLI::ExistingFile);
   build->add_option("-o,--output", out, "bank file to write (default: <scene dir>/<scene name>.bank)");
   build->add_option("--threshold", threshold, "override storage.threshold (relative to ||C_nn||)")->expected(1);
-  build->add_option("--precision", precision, "override storage.precision")->check(CLI::IsMember({"float32", "float64"}));
+  build->add_option("--precision", precision, "override storage.precision")
+      ->check(CLI::IsMember({"float32", "float64"}));
   build->add_option("--threads", threads, "solver threads")->check(CLI::Range(1, 64));
   build->add_flag("--fix-orientation", fix, "flip inverted tets (mesh.fix_orientation)");
   build->add_flag("-q,--quiet", quiet, "no progress output");

@@ -1,5 +1,6 @@
 #include "tensorhap/builder/builder.h"
 
+#include <unistd.h>
 #include <Eigen/Dense>
 #include <algorithm>
 #include <array>
@@ -12,7 +13,6 @@
 #include <random>
 #include <sstream>
 #include <thread>
-#include <unistd.h>
 
 #include "cholmod_factor.h"
 #include "tensorhap/util/error.h"
@@ -33,7 +33,7 @@ struct CandidateResult {
   std::vector<std::uint32_t> nodes;  // stored-node indices of kept blocks, ascending
   std::vector<double> blocks;        // 9 per kept block
   Eigen::Matrix3d c_nn = Eigen::Matrix3d::Zero();
-  std::vector<double> full;          // 9 per stored node, only for sampled candidates
+  std::vector<double> full;  // 9 per stored node, only for sampled candidates
 };
 
 class Progress {
@@ -57,10 +57,18 @@ std::string json_escape(const std::string& s) {
   std::string o;
   for (char ch : s) {
     switch (ch) {
-      case '"': o += "\\\""; break;
-      case '\\': o += "\\\\"; break;
-      case '\n': o += "\\n"; break;
-      case '\t': o += "\\t"; break;
+      case '"':
+        o += "\\\"";
+        break;
+      case '\\':
+        o += "\\\\";
+        break;
+      case '\n':
+        o += "\\n";
+        break;
+      case '\t':
+        o += "\\t";
+        break;
       default:
         if (static_cast<unsigned char>(ch) < 0x20) {
           char b[8];
@@ -94,8 +102,8 @@ std::vector<ContactSet> sample_contacts(const scene::Model& model, int count, st
   if (count <= 0 || model.candidates.empty()) return out;
   std::mt19937_64 rng(seed);
   for (int s = 0; s < count; ++s) {
-    const std::size_t want = std::min<std::size_t>(static_cast<std::size_t>(sizes[static_cast<std::size_t>(s) % sizes.size()]),
-                                                   model.candidates.size());
+    const std::size_t want = std::min<std::size_t>(
+        static_cast<std::size_t>(sizes[static_cast<std::size_t>(s) % sizes.size()]), model.candidates.size());
     const std::uint32_t seed_node = model.candidates[rng() % model.candidates.size()];
     // The seed and its nearest candidates: a tool presses on a patch, not on scattered nodes.
     std::vector<std::pair<double, std::uint32_t>> by_dist;
@@ -214,7 +222,7 @@ BuildResult build_bank(const scene::Model& model, const BuildOptions& opt) {
         for (std::size_t k = 0; k < num_stored; ++k) {
           const std::int32_t dof = model.dof_of[model.stored[k]];
           if (dof < 0) continue;  // fixed: never moves
-          double m[9];  // row-major C_kn
+          double m[9];            // row-major C_kn
           for (std::size_t i = 0; i < 3; ++i)
             for (std::size_t j = 0; j < 3; ++j) m[3 * i + j] = col[j][static_cast<std::size_t>(dof) + i];
           if (keep_full[c]) std::copy(m, m + 9, r.full.begin() + static_cast<std::ptrdiff_t>(9 * k));
@@ -340,9 +348,10 @@ BuildResult build_bank(const scene::Model& model, const BuildOptions& opt) {
       remap[static_cast<std::uint32_t>(c)] = static_cast<std::uint32_t>(full.candidates.size());
       full.candidates.push_back(bc);
     }
-    for (auto& sn : full.nodes) sn.candidate = sn.candidate >= 0 && remap.count(static_cast<std::uint32_t>(sn.candidate))
-                                                   ? static_cast<std::int32_t>(remap[static_cast<std::uint32_t>(sn.candidate)])
-                                                   : -1;
+    for (auto& sn : full.nodes)
+      sn.candidate = sn.candidate >= 0 && remap.count(static_cast<std::uint32_t>(sn.candidate))
+                         ? static_cast<std::int32_t>(remap[static_cast<std::uint32_t>(sn.candidate)])
+                         : -1;
     // The bank as the loop will see it: pruned, and rounded to the stored precision.
     std::vector<float> f32;
     BankRef written = BankRef::of(d);

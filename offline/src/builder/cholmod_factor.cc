@@ -34,7 +34,8 @@ CholmodFactor::CholmodFactor(const Eigen::SparseMatrix<double>& upper) : n_(stat
     ok_ = false;
     return;
   }
-  if (c_.status < CHOLMOD_OK) throw std::runtime_error("CHOLMOD factorize failed (status " + std::to_string(c_.status) + ")");
+  if (c_.status < CHOLMOD_OK)
+    throw std::runtime_error("CHOLMOD factorize failed (status " + std::to_string(c_.status) + ")");
   ok_ = true;
 }
 

@@ -43,7 +43,8 @@ std::uint64_t close_symmetric(bank::BankData& d) {
       if (std::binary_search(first, first + oc.num_blocks, cand.stored_index)) continue;
       std::array<double, 9> t{};
       for (int i = 0; i < 3; ++i)
-        for (int j = 0; j < 3; ++j) t[static_cast<std::size_t>(3 * i + j)] = d.blocks[9 * b + static_cast<std::uint64_t>(3 * j + i)];
+        for (int j = 0; j < 3; ++j)
+          t[static_cast<std::size_t>(3 * i + j)] = d.blocks[9 * b + static_cast<std::uint64_t>(3 * j + i)];
       add[static_cast<std::size_t>(other)].emplace_back(cand.stored_index, t);
     }
   }

@@ -226,18 +226,18 @@ Model build_model(const Scene& s, const std::function<void(const std::string&)>&
   if (s.fix_orientation && m.check.inverted > 0) {
     const mesh::OrientationFix fix = mesh::fix_orientation_detailed(m.mesh);
     m.flipped = fix.flipped;
-    m.warnings.push_back(m.mesh.source + ": " +
-                         (fix.mixed() ? fix.warning()
-                                      : "flipped all " + std::to_string(fix.flipped) + " tets (opposite vertex order)") +
-                         " (mesh.fix_orientation)");
+    m.warnings.push_back(
+        m.mesh.source + ": " +
+        (fix.mixed() ? fix.warning() : "flipped all " + std::to_string(fix.flipped) + " tets (opposite vertex order)") +
+        " (mesh.fix_orientation)");
     m.check = mesh::check_mesh(m.mesh);
   }
   if (!m.check.ok()) {
     std::string first = m.check.errors.front();
     if (m.check.inverted > 0 && !s.fix_orientation) first += " (set mesh.fix_orientation = true to flip inverted tets)";
     if (m.check.errors.size() > 1)
-      first += " [and " + std::to_string(m.check.errors.size() - 1) + " more: tensorhap-build mesh " + m.mesh.source +
-               "]";
+      first +=
+          " [and " + std::to_string(m.check.errors.size() - 1) + " more: tensorhap-build mesh " + m.mesh.source + "]";
     throw InputError(first);
   }
   for (const auto& w : m.check.warnings) m.warnings.push_back(w);

@@ -1,10 +1,10 @@
 #include "tensorhap/scene/scene.h"
 
+#include <toml++/toml.h>
 #include <cmath>
 #include <fstream>
 #include <set>
 #include <sstream>
-#include <toml++/toml.h>
 
 #include "tensorhap/util/error.h"
 
@@ -27,8 +27,8 @@ void reject_unknown(const Ctx& c, const toml::table& t, const std::string& table
     if (!ok.count(key)) {
       std::string list;
       for (const auto& a : ok) list += (list.empty() ? "" : ", ") + a;
-      c.fail(v, "unknown key '" + (table_name.empty() ? key : table_name + "." + key) + "' (expected one of: " +
-                    list + ")");
+      c.fail(v, "unknown key '" + (table_name.empty() ? key : table_name + "." + key) + "' (expected one of: " + list +
+                    ")");
     }
   }
 }
@@ -158,7 +158,8 @@ Region parse_region(const Ctx& c, const toml::node& n, const std::string& key,
     }
   }
   if (kinds != 1)
-    throw InputError(r.where + ": " + key + " must have exactly one of nodes, box, sphere, tag, facing, all, surface (has " +
+    throw InputError(r.where + ": " + key +
+                     " must have exactly one of nodes, box, sphere, tag, facing, all, surface (has " +
                      std::to_string(kinds) + ")");
   return r;
 }
@@ -254,7 +255,8 @@ Scene parse_scene(const std::string& text, const std::filesystem::path& path) {
       pts.push_back({get_number(c, *row->get(0), "grey"), get_number(c, *row->get(1), "youngs_pa"),
                      get_number(c, *row->get(2), "poisson")});
     }
-    s.material.transfer = fem::TransferFunction(std::move(pts), c.at(*im.get("transfer")) + ": material.image.transfer");
+    s.material.transfer =
+        fem::TransferFunction(std::move(pts), c.at(*im.get("transfer")) + ": material.image.transfer");
   }
 
   // [[fixed]] and [[spring]]

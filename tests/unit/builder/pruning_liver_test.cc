@@ -57,10 +57,11 @@ TEST(PruningLiverFine, MemoryVsThresholdAndTheDefaultMeetsTheBounds) {
   const builder::PruningError e = builder::pruning_error(ref, b, full.samples);
   const double saved = 1.0 - double(p.block_node.size()) * double(9 * scalar + 4) / unpruned64;
   const double saved_by_pruning = 1.0 - double(p.block_node.size()) / double(full.data.num_blocks_unpruned);
-  std::printf("default: threshold %g, %s: %.1f%% less memory than unpruned float64 (%.1f%% from pruning alone); "
-              "RMS displacement %.3f%%, max %.3f%%, rendered force %.3f%% (per-node %.3f%%) over %d contacts\n",
-              default_threshold, scalar == 4 ? "float32" : "float64", 100 * saved, 100 * saved_by_pruning,
-              100 * e.disp_rms, 100 * e.disp_max, 100 * e.force_max, 100 * e.force_nodes_max, e.samples);
+  std::printf(
+      "default: threshold %g, %s: %.1f%% less memory than unpruned float64 (%.1f%% from pruning alone); "
+      "RMS displacement %.3f%%, max %.3f%%, rendered force %.3f%% (per-node %.3f%%) over %d contacts\n",
+      default_threshold, scalar == 4 ? "float32" : "float64", 100 * saved, 100 * saved_by_pruning, 100 * e.disp_rms,
+      100 * e.disp_max, 100 * e.force_max, 100 * e.force_nodes_max, e.samples);
   EXPECT_GE(saved, 0.80);
   EXPECT_LE(e.disp_rms, 0.01);
   EXPECT_LE(e.force_max, 0.005);

@@ -72,8 +72,8 @@ TEST_P(PatchTest, BarUnderUniaxialStressIsExact) {
   std::vector<std::uint8_t> boundary(m.num_nodes(), 0);
   for (std::size_t i = 0; i < m.num_nodes(); ++i) {
     const auto& p = m.nodes[i];
-    boundary[i] = p.x() < 1e-12 || p.y() < 1e-12 || p.z() < 1e-12 || p.x() > 0.12 - 1e-12 ||
-                  p.y() > 0.04 - 1e-12 || p.z() > 0.05 - 1e-12;
+    boundary[i] = p.x() < 1e-12 || p.y() < 1e-12 || p.z() < 1e-12 || p.x() > 0.12 - 1e-12 || p.y() > 0.04 - 1e-12 ||
+                  p.z() > 0.05 - 1e-12;
   }
   // All nodes free: check the interior rows of K u* (equilibrium), then solve for the interior.
   std::vector<std::int32_t> all(m.num_nodes());
@@ -82,7 +82,8 @@ TEST_P(PatchTest, BarUnderUniaxialStressIsExact) {
   const std::vector<fem::Lame> lame(m.num_tets(), fem::lame_from_young(e, nu));
   const Eigen::SparseMatrix<double> k = fem::assemble_stiffness(m, lame, {}, all, n, false);
   Eigen::VectorXd u(n);
-  for (std::size_t i = 0; i < m.num_nodes(); ++i) u.segment<3>(static_cast<Eigen::Index>(3 * i)) = uniaxial(m.nodes[i], sigma, e, nu);
+  for (std::size_t i = 0; i < m.num_nodes(); ++i)
+    u.segment<3>(static_cast<Eigen::Index>(3 * i)) = uniaxial(m.nodes[i], sigma, e, nu);
   const Eigen::VectorXd f = k * u;
   double fmax = 0, finterior = 0;
   for (std::size_t i = 0; i < m.num_nodes(); ++i) {

@@ -14,9 +14,9 @@
 namespace tensorhap::builder {
 
 struct BuildOptions {
-  int threads = 2;              ///< solver threads, each with its own CHOLMOD workspace
-  int candidates_per_solve = 64;  ///< right-hand sides per CHOLMOD call = 3 x this
-  bool progress = false;        ///< draw a progress bar on stderr
+  int threads = 2;                              ///< solver threads, each with its own CHOLMOD workspace
+  int candidates_per_solve = 64;                ///< right-hand sides per CHOLMOD call = 3 x this
+  bool progress = false;                        ///< draw a progress bar on stderr
   std::function<void(const std::string&)> log;  ///< progress lines (may be empty)
 };
 
@@ -35,12 +35,12 @@ struct Timing {
 /// Displacements are in units of each sample's largest displacement (see ResponseError).
 struct PruningError {
   int samples = 0;
-  double disp_max = 0;        ///< worst node of the worst sample
-  double disp_rms = 0;        ///< RMS over the moving nodes of all samples
-  double disp_rms_worst = 0;  ///< the worst sample's RMS
-  double disp_l2 = 0;         ///< worst sample of the relative L2 error of the whole field
-  double force_max = 0;       ///< worst sample of the rendered (total) force error |sum f - sum f*| / |sum f*|
-  double force_rms = 0;       ///< RMS over samples of the rendered force error
+  double disp_max = 0;         ///< worst node of the worst sample
+  double disp_rms = 0;         ///< RMS over the moving nodes of all samples
+  double disp_rms_worst = 0;   ///< the worst sample's RMS
+  double disp_l2 = 0;          ///< worst sample of the relative L2 error of the whole field
+  double force_max = 0;        ///< worst sample of the rendered (total) force error |sum f - sum f*| / |sum f*|
+  double force_rms = 0;        ///< RMS over samples of the rendered force error
   double force_nodes_max = 0;  ///< worst sample of the per-node force error |f - f*| / |f*| (stacked)
 };
 
@@ -49,10 +49,10 @@ struct BuildResult {
   Timing timing;
   PruningError error;
   std::uint64_t factor_nnz = 0;
-  std::uint64_t bytes_unpruned = 0;  ///< block storage before pruning (at the chosen precision)
-  std::uint64_t bytes_pruned = 0;    ///< block storage kept
+  std::uint64_t bytes_unpruned = 0;   ///< block storage before pruning (at the chosen precision)
+  std::uint64_t bytes_pruned = 0;     ///< block storage kept
   std::uint64_t blocks_restored = 0;  ///< candidate-candidate blocks kept by the symmetric closure (C_kn = C_nk^T)
-  std::vector<ContactSet> samples;   ///< the sampled contacts used for the error
+  std::vector<ContactSet> samples;    ///< the sampled contacts used for the error
 };
 
 /// Builds the bank of a model. Throws InputError when K is not positive definite (naming the node).

@@ -22,11 +22,11 @@ struct Region {
   Eigen::Vector3d min = Eigen::Vector3d::Zero(), max = Eigen::Vector3d::Zero();  ///< kBox
   Eigen::Vector3d center = Eigen::Vector3d::Zero();                              ///< kSphere
   double radius = 0;                                                             ///< kSphere
-  std::int32_t tag = 0;    ///< kTag: nodes of the file's triangles (and tets) carrying this tag
-  std::string tag_name;    ///< kTag by name ($PhysicalNames), resolved to `tag` against the mesh
+  std::int32_t tag = 0;  ///< kTag: nodes of the file's triangles (and tets) carrying this tag
+  std::string tag_name;  ///< kTag by name ($PhysicalNames), resolved to `tag` against the mesh
   Eigen::Vector3d direction = Eigen::Vector3d::UnitZ();  ///< kFacing: unit direction
-  double min_cos = 0.5;    ///< kFacing: surface nodes whose outward normal n has n.direction >= min_cos
-  std::string where;       ///< "scene.toml:12" for messages
+  double min_cos = 0.5;  ///< kFacing: surface nodes whose outward normal n has n.direction >= min_cos
+  std::string where;     ///< "scene.toml:12" for messages
 };
 
 struct Spring {
@@ -60,7 +60,7 @@ struct Scene {
   Material material;
   std::vector<Region> fixed;
   std::vector<Spring> springs;
-  Region touchable;             ///< default: the whole surface
+  Region touchable;              ///< default: the whole surface
   bool store_all_nodes = false;  ///< storage.nodes = "all" (else "surface")
   std::optional<Region> store_extra;
   double threshold = 1e-2;  // meets 1% RMS displacement, 0.5% force on liver_fine (docs/benchmarks.md)
