@@ -7,6 +7,8 @@
 #include <Eigen/SparseCholesky>
 
 #include "../common/test_meshes.h"
+#include "tensorhap/mesh/io.h"
+#include "tensorhap/mesh/surface.h"
 
 using namespace tensorhap;
 
@@ -120,6 +122,51 @@ TEST_P(PatchTest, BarUnderUniaxialStressIsExact) {
     if (dof[i] >= 0) err = std::max(err, (ui.segment<3>(dof[i]) - exact).norm());
   }
   EXPECT_LT(err, 1e-9 * umax) << "nu = " << nu;
+}
+
+// The same on the real meshes: impose the linear field on the surface, solve for the interior.
+TEST(PatchTestRealMeshes, LiversReproduceUniaxialStress) {
+  // (beam3_tet.veg has no interior node: every node is on its surface, so it cannot take part.)
+  for (const std::string& name :
+       {std::string(TENSORHAP_TEST_DATA) + "/meshes/liver.msh", std::string(TENSORHAP_TEST_DATA) + "/meshes/liver2.msh",
+        std::string(TENSORHAP_SOURCE_DIR) + "/config/meshes/liver_fine.node"}) {
+    const mesh::Mesh m = mesh::read_mesh(name);
+    const mesh::Surface surf = mesh::extract_surface(m);
+    for (double nu : {0.0, 0.3, 0.49, 0.4999}) {
+      const double e = 3e3, sigma = 10.0;
+      std::vector<std::int32_t> dof(m.num_nodes(), -1), all(m.num_nodes());
+      std::int32_t ni = 0;
+      for (std::size_t i = 0; i < m.num_nodes(); ++i) {
+        all[i] = static_cast<std::int32_t>(3 * i);
+        if (surf.node_of[i] < 0) {
+          dof[i] = ni;
+          ni += 3;
+        }
+      }
+      ASSERT_GT(ni, 0) << name;
+      const std::vector<fem::Lame> lame(m.num_tets(), fem::lame_from_young(e, nu));
+      const Eigen::SparseMatrix<double> k =
+          fem::assemble_stiffness(m, lame, {}, all, static_cast<std::int32_t>(3 * m.num_nodes()), false);
+      const Eigen::SparseMatrix<double> kii = fem::assemble_stiffness(m, lame, {}, dof, ni, false);
+      Eigen::VectorXd ub = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(3 * m.num_nodes()));
+      for (std::size_t i = 0; i < m.num_nodes(); ++i)
+        if (surf.node_of[i] >= 0) ub.segment<3>(static_cast<Eigen::Index>(3 * i)) = uniaxial(m.nodes[i], sigma, e, nu);
+      const Eigen::VectorXd kub = k * ub;
+      Eigen::VectorXd rhs(ni);
+      for (std::size_t i = 0; i < m.num_nodes(); ++i)
+        if (dof[i] >= 0) rhs.segment<3>(dof[i]) = -kub.segment<3>(static_cast<Eigen::Index>(3 * i));
+      Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt(kii);
+      ASSERT_EQ(ldlt.info(), Eigen::Success) << name;
+      const Eigen::VectorXd ui = ldlt.solve(rhs);
+      double err = 0, umax = 0;
+      for (std::size_t i = 0; i < m.num_nodes(); ++i) {
+        const Eigen::Vector3d exact = uniaxial(m.nodes[i], sigma, e, nu);
+        umax = std::max(umax, exact.norm());
+        if (dof[i] >= 0) err = std::max(err, (ui.segment<3>(dof[i]) - exact).norm());
+      }
+      EXPECT_LT(err, 1e-9 * umax) << name << " nu = " << nu;
+    }
+  }
 }
 
 INSTANTIATE_TEST_SUITE_P(PoissonRatios, PatchTest, ::testing::Values(0.0, 0.3, 0.45, 0.49, 0.499, 0.4999));
