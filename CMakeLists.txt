@@ -48,5 +48,6 @@ configure_package_config_file(cmake/tensorhapConfig.cmake.in ${CMAKE_CURRENT_BIN
 write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/tensorhapConfigVersion.cmake
                                  COMPATIBILITY SameMinorVersion)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/tensorhapConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/tensorhapConfigVersion.cmake
+              cmake/FindCHOLMOD.cmake
         DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/tensorhap)
 install(DIRECTORY config/ DESTINATION ${CMAKE_INSTALL_DATADIR}/tensorhap/config)
