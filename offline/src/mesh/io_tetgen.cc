@@ -103,13 +103,7 @@ Mesh read_tetgen(std::string_view node_text, std::string_view ele_text, std::str
               std::to_string(first + i) + " (TetGen numbers nodes consecutively)");
     }
     auto node = [&] { return std::string("node " + std::to_string(i) + " (id " + std::to_string(id) + ")"); };
-    Eigen::Vector3d x;
-    for (int k = 0; k < 3; ++k) {
-      const std::string_view t = f.next();
-      if (t.empty()) nc.fail(node() + " has " + std::to_string(k) + " coordinates, expected 3");
-      if (!detail::parse_real(t, x[k])) nc.fail(node() + ": expected a coordinate, got " + quote(t));
-      if (!std::isfinite(x[k])) nc.fail(node() + " has a non-finite coordinate " + quote(t));
-    }
+    const Eigen::Vector3d x = detail::read_xyz(nc, f, node());
     for (std::int64_t k = 0; k < nattr + nmark; ++k) {
       const std::string_view t = f.next();
       double a = 0;

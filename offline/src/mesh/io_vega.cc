@@ -78,13 +78,7 @@ Mesh read_vega(std::string_view text, const std::string& name) {
                  std::to_string(first + i) + " (Vega numbers vertices consecutively)");
         }
         auto node = [&] { return std::string("node " + std::to_string(i) + " (id " + std::to_string(id) + ")"); };
-        Eigen::Vector3d x;
-        for (int k = 0; k < 3; ++k) {
-          const std::string_view t = f.next();
-          if (t.empty()) c.fail(node() + " has " + std::to_string(k) + " coordinates, expected 3");
-          if (!detail::parse_real(t, x[k])) c.fail(node() + ": expected a coordinate, got " + quote(t));
-          if (!std::isfinite(x[k])) c.fail(node() + " has a non-finite coordinate " + quote(t));
-        }
+        const Eigen::Vector3d x = detail::read_xyz(c, f, node());
         if (const std::string_view extra = f.next(); !extra.empty())
           c.fail(node() + ": unexpected field " + quote(extra) + " after the 3 coordinates");
         m.nodes.push_back(x);

@@ -2,7 +2,9 @@
 // std::from_chars, message helpers, and bounds for reserves taken from counts in the file.
 #pragma once
 
+#include <Eigen/Core>
 #include <algorithm>
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <string>
@@ -170,5 +172,18 @@ class Cursor {
   char comment_;
   bool comma_;
 };
+
+/// The three coordinates of a node record (what = "node 12 (id 13)"): a missing, malformed or non-finite one
+/// fails with the cursor's file and line. Shared by the readers whose node records are "id x y z ...".
+inline Eigen::Vector3d read_xyz(const Cursor& c, Fields& f, const std::string& what) {
+  Eigen::Vector3d x;
+  for (int k = 0; k < 3; ++k) {
+    const std::string_view t = f.next();
+    if (t.empty()) c.fail(what + " has " + std::to_string(k) + " coordinates, expected 3");
+    if (!parse_real(t, x[k])) c.fail(what + ": expected a coordinate, got " + quote(t));
+    if (!std::isfinite(x[k])) c.fail(what + " has a non-finite coordinate " + quote(t));
+  }
+  return x;
+}
 
 }  // namespace tensorhap::mesh::detail
