@@ -26,21 +26,7 @@ std::string strip_extension(const std::string& name) {
   return name;
 }
 
-// `what` names the field in messages: a string, or a callable made into one only when the field is bad.
-template <class What>
-std::int64_t int_field(Cursor& c, Fields& f, const What& what) {
-  const std::string_view t = f.next();
-  std::int64_t v = 0;
-  if (!t.empty() && detail::parse_int(t, v)) return v;
-  std::string w;
-  if constexpr (std::is_invocable_v<What>) {
-    w = what();
-  } else {
-    w = what;
-  }
-  if (t.empty()) c.fail("line ends before " + w);
-  c.fail("expected " + w + ", got " + quote(t));
-}
+using detail::int_field;
 
 // The header line: up to `max` integers, missing ones keep their defaults.
 void header(Cursor& c, const char* what, std::int64_t* v, int max) {

@@ -16,21 +16,7 @@ using detail::Cursor;
 using detail::Fields;
 using detail::quote;
 
-// `what` names the field in messages: a string, or a callable made into one only when the field is bad.
-template <class What>
-std::int64_t int_field(Cursor& c, Fields& f, const What& what) {
-  const std::string_view t = f.next();
-  std::int64_t v = 0;
-  if (!t.empty() && detail::parse_int(t, v)) return v;
-  std::string w;
-  if constexpr (std::is_invocable_v<What>) {
-    w = what();
-  } else {
-    w = what;
-  }
-  if (t.empty()) c.fail("line ends before " + w);
-  c.fail("expected " + w + ", got " + quote(t));
-}
+using detail::int_field;
 
 bool is_keyword(const Fields& f) { return !f.text().empty() && f.text().front() == '*'; }
 

@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <string>
 #include <string_view>
+#include <type_traits>
 #include <utility>
 
 namespace tensorhap::mesh::detail {
@@ -172,6 +173,23 @@ class Cursor {
   char comment_;
   bool comma_;
 };
+
+/// The next field as an integer. `what` names the field in messages: a string, or a callable made into one only
+/// when the field is bad (so the happy path builds no strings).
+template <class What>
+std::int64_t int_field(const Cursor& c, Fields& f, const What& what) {
+  const std::string_view t = f.next();
+  std::int64_t v = 0;
+  if (!t.empty() && parse_int(t, v)) return v;
+  std::string w;
+  if constexpr (std::is_invocable_v<What>) {
+    w = what();
+  } else {
+    w = what;
+  }
+  if (t.empty()) c.fail("line ends before " + w);
+  c.fail("expected " + w + ", got " + quote(t));
+}
 
 /// The three coordinates of a node record (what = "node 12 (id 13)"): a missing, malformed or non-finite one
 /// fails with the cursor's file and line. Shared by the readers whose node records are "id x y z ...".
