@@ -23,7 +23,8 @@
 //
 //   tensorhap-bench-tick [--scene config/scenes/liver_fine.toml] [--ticks 20000] [--warmup 2000]
 //                        [--search-ticks 250] [--jitter-seconds 10] [--rates 1000,4000] [--no-cyclictest]
-//                        [--no-float64] [--load] [--laws frictionless,coulomb,sticky] [--csv out.csv] [--json out.json]
+//                        [--no-float64] [--load] [--laws frictionless,coulomb,sticky] [--cases 1,4,16]
+//                        [--csv out.csv] [--json out.json]
 #include <sched.h>
 #include <signal.h>
 #include <sys/prctl.h>
@@ -789,7 +790,8 @@ void make_parent(const std::string& path) {
       rc ? stderr : stdout,
       "usage: %s [--scene config/scenes/liver_fine.toml] [--ticks 20000] [--warmup 2000]\n"
       "          [--search-ticks 250] [--jitter-seconds 10] [--rates 1000,4000] [--no-cyclictest]\n"
-      "          [--no-float64] [--load] [--laws frictionless,coulomb,sticky] [--csv out.csv] [--json out.json]\n"
+      "          [--no-float64] [--load] [--laws frictionless,coulomb,sticky] [--cases 1,4,16] [--csv out.csv]\n"
+      "          [--json out.json]\n"
       "Part 1: per-tick contact + force + safety compute on the scene's bank with a sliding probe (about\n"
       "1, 4 and 16 points) and a fixed retractor, for the frictionless, coulomb and sticky laws, and the\n"
       "whole Controller::step on a SimRig. Part 2: PeriodicLoop wake-up jitter running the controller\n"
@@ -807,6 +809,7 @@ int main(int argc, char** argv) {
   std::vector<double> rates = {1000, 4000};
   bool cyclictest = true, float64 = true, load = false;
   std::string laws = "frictionless,coulomb,sticky";
+  std::string cases_sel = ",1,4,16,";
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto value = [&]() -> std::string {
@@ -839,6 +842,8 @@ int main(int argc, char** argv) {
         load = true;
       } else if (a == "--laws") {
         laws = value();
+      } else if (a == "--cases") {
+        cases_sel = "," + value() + ",";
       } else if (a == "--csv") {
         csv = value();
       } else if (a == "--json") {
@@ -985,6 +990,7 @@ int main(int argc, char** argv) {
                                : law == rt::ContactLaw::kCoulomb    ? "coulomb"
                                                                     : "sticky";
         if (laws.find(law_name) == std::string::npos) continue;
+        if (cases_sel.find("," + std::to_string(targets[t]) + ",") == std::string::npos) continue;
         Scenario s = sc;
         s.tools[0].radius_m = chosen[t].r;
         s.depth_m = chosen[t].d;

@@ -22,11 +22,23 @@ constexpr int kLd = kMaxRows;
 struct Core {
   V3 a, b;  // the tool's core segment (a == b: sphere)
   double r;
+  V3 d = V3::Zero();  // b - a
+  double inv_dd = 0;  // 1 / |b - a|^2, 0 for a sphere
+  /// Squared distance from x to the core segment (the hot test of the near-node loops: kept inline).
+  double dist2(const V3& x) const noexcept {
+    const V3 ax = x - a;
+    const double t = std::clamp(ax.dot(d) * inv_dd, 0.0, 1.0);
+    return (ax - t * d).squaredNorm();
+  }
 };
 
 Core core_of(const ToolSpec& t, const ToolPose& p) noexcept {
   Core c{p.tip_m, p.tip_m, t.radius_m};
-  if (t.shape == ToolShape::kCapsule) c.b = p.tip_m + t.length_m * t.axis;
+  if (t.shape == ToolShape::kCapsule) {
+    c.b = p.tip_m + t.length_m * t.axis;
+    c.d = c.b - c.a;
+    c.inv_dd = 1 / c.d.squaredNorm();
+  }
   return c;
 }
 
@@ -125,11 +137,14 @@ ContactState::ContactState(const ContactModel& model)
       rhs(kMaxRows, 0.0),
       lambda(kMaxRows, 0.0),
       piv(kMaxRows, 0),
+      node_qmark(model.num_stored(), 0u),
       node_mark(model.num_stored(), 0),
       node_near(model.num_stored(), -1),
       node_point(model.num_stored(), -1),
       node_hint(model.num_stored(), 0.0f),
-      node_hint_stamp(model.num_stored(), 0u) {
+      node_hint_stamp(model.num_stored(), 0u),
+      node_u(model.num_stored(), Eigen::Vector3d::Zero()) {
+  for (auto& f : slot_force_last) f.setZero();
   slot_indexed.fill(-1);
   query_radius.fill(-1.0);
   last_tip.fill(Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN()));
@@ -167,6 +182,9 @@ void ContactSolver::reset(ContactState* s) noexcept {
   for (auto& sl : s->slots) sl.refs = 0;
   s->query_radius.fill(-1.0);
   for (auto& n : s->num_near_tri) n = 0;
+  for (auto& n : s->num_tool_nodes) n = 0;
+  s->tip_memo.fill(false);
+  s->u_valid = false;
   for (auto& t : s->tools) t = ToolResult{};
   s->status = kContactOk;
 }
@@ -206,10 +224,13 @@ class Step {
     for (int t = 0; t < kMaxTools; ++t) cores_[t] = t < nt_ ? core_of(tools_[t], poses_[t]) : Core{};
     drop_inactive_tools();
     gather_near();
-    eval_near();
-    if (cfg_.tip_points)
+    eval_near_from_last();
+    if (cfg_.tip_points) {
+      const int before = s_->num_near_nodes;
       for (int t = 0; t < nt_; ++t)
         if (poses_[static_cast<std::size_t>(t)].active) update_tip(t);
+      eval_near(before);  // the nodes new tip points brought in
+    }
     // The active set, by single least-index flips after a first batch of additions (Murty's principal pivoting:
     // for the symmetric positive definite systems of the sticky and frictionless laws it cannot cycle, which the
     // greedy "drop the most pulling point" rule can, between near-duplicate constraints).
@@ -296,12 +317,14 @@ class Step {
     for (int i = 0; i < pt.num_nodes; ++i)
       if (pt.slot[i] >= 0) --s_->slots[static_cast<std::size_t>(pt.slot[i])].refs;
     if (!pt.tip) s_->node_point[pt.node[0]] = -1;
-    const int last = s_->num_points - 1;
-    if (p != last) {
-      pt = s_->points[static_cast<std::size_t>(last)];
-      if (!pt.tip) s_->node_point[pt.node[0]] = p;
+    // The points after p move down one, in order: the rows (and the factor rows) of the points before p stay valid.
+    const int n = --s_->num_points;
+    for (int q = p; q < n; ++q) {
+      ContactPoint& moved = s_->points[static_cast<std::size_t>(q)];
+      moved = s_->points[static_cast<std::size_t>(q + 1)];
+      if (!moved.tip) s_->node_point[moved.node[0]] = q;
     }
-    s_->num_points = last;
+    keep_points_ = std::min(keep_points_, p);
   }
 
   // Adds a point; false when the cap or the slots bind.
@@ -330,7 +353,8 @@ class Step {
   }
 
   // ---- geometry
-  // Nodes of the triangles near each tool (rest positions, widened by how far the surface has moved).
+  // This tick's near nodes: every point's nodes, then per tool the touchable nodes of the triangles near it (rest
+  // positions, the search widened by how far the surface has moved) that could be inside it.
   void gather_near() noexcept {
     ++s_->stamp;
     if (s_->stamp == 0) {  // wrapped: clear the marks once every 2^32 ticks
@@ -342,107 +366,177 @@ class Step {
     // most kMaxSlots of them, so they always fit, and every point's node has a displacement below.
     for (int p = 0; p < s_->num_points; ++p) {
       const ContactPoint& pt = s_->points[static_cast<std::size_t>(p)];
-      for (int i = 0; i < pt.num_nodes; ++i) mark_near(pt.node[i], true);
+      for (int i = 0; i < pt.num_nodes; ++i) mark_near(pt.node[i]);
     }
     double moved = 0;
     for (int p = 0; p < s_->num_points; ++p)
       moved = std::max(moved, s_->points[static_cast<std::size_t>(p)].disp_m.norm());
     for (int t = 0; t < nt_; ++t) {
-      if (!poses_[static_cast<std::size_t>(t)].active) {
-        s_->num_near_tri[static_cast<std::size_t>(t)] = 0;
-        s_->query_radius[static_cast<std::size_t>(t)] = -1;
+      const auto ti = static_cast<std::size_t>(t);
+      s_->num_tool_eval[ti] = 0;
+      if (!poses_[ti].active) {
+        s_->num_near_tri[ti] = 0;
+        s_->num_tool_nodes[ti] = 0;
+        s_->query_radius[ti] = -1;
         continue;
       }
       const Core& c = cores_[t];
       // The surface near the tool is displaced by up to about the points' largest displacement, and the tool moved
       // since the last tick: widen the search around the rest geometry by both.
-      const V3& last = s_->last_tip[static_cast<std::size_t>(t)];
+      const V3& last = s_->last_tip[ti];
       const double travel = last.allFinite() ? (c.a - last).norm() : 0.0;
-      s_->last_tip[static_cast<std::size_t>(t)] = c.a;
+      s_->last_tip[ti] = c.a;
       const double radius = c.r * 1.02 + 1.25 * moved + 1e-4 * m_.length_scale_m();
-      std::span<std::uint32_t> out(s_->tool_tri.data() + static_cast<std::size_t>(t) * kMaxNearTriangles,
-                                   kMaxNearTriangles);
       // Reuse the last query while this tick's capsule lies inside it (a "Verlet list"); otherwise query again
       // with a skin of half a radius (at most 1 mm) so that the next ticks can reuse it.
-      const auto ti = static_cast<std::size_t>(t);
       double& qr = s_->query_radius[ti];
       const double drift = std::max((c.a - s_->query_a[ti]).norm(), (c.b - s_->query_b[ti]).norm());
-      std::size_t n = static_cast<std::size_t>(s_->num_near_tri[ti]);
-      if (!(qr >= 0 && drift + radius <= qr)) {
-        qr = radius + std::min(0.5 * c.r, 1e-3);
-        s_->query_a[ti] = c.a;
-        s_->query_b[ti] = c.b;
-        n = m_.triangles_near(c.a, c.b, qr, out);
-        if (n > out.size()) {
-          s_->status |= kNearTruncated;
-          n = out.size();
-          qr = -1;  // truncated: never reuse it
-        }
-      }
-      s_->num_near_tri[ti] = static_cast<int>(n);
+      if (!(qr >= 0 && drift + radius <= qr)) query(t, radius + std::min(0.5 * c.r, 1e-3));
       // Only touchable nodes that could be inside the tool need their displacement: those whose rest position is
       // within the radius plus how far they can have moved (last tick's |u| when it was evaluated then, plus the
       // tool's travel; otherwise the conservative bound of the search).
       const double unknown = 1.25 * moved + travel + 1e-4 * m_.length_scale_m();
-      for (std::size_t i = 0; i < n; ++i)
-        for (std::uint32_t v : m_.triangle(out[i]).v) {
-          bool eval = m_.candidate(v) >= 0;
-          if (eval) {
-            const bool fresh = s_->node_hint_stamp[v] == s_->stamp - 1;
-            const double bound = fresh ? s_->node_hint[v] + 2 * travel + 0.05 * c.r : unknown;
-            const V3& x = m_.rest(v);
-            eval = (x - detail::closest_on_segment(c.a, c.b, x)).norm() < c.r + bound;
-          }
-          mark_near(v, eval);
-        }
+      const std::uint32_t* nodes = s_->tool_node.data() + ti * kMaxNearNodes;
+      std::int32_t* eval = s_->tool_eval.data() + ti * kMaxNearNodes;
+      int ne = 0;
+      const int nn = s_->num_tool_nodes[ti];
+      for (int i = 0; i < nn; ++i) {
+        const std::uint32_t v = nodes[i];
+        const bool fresh = s_->node_hint_stamp[v] == s_->stamp - 1;
+        const double reach = c.r + (fresh ? s_->node_hint[v] + 2 * travel + 0.05 * c.r : unknown);
+        if (c.dist2(m_.rest(v)) >= reach * reach) continue;
+        const int e = mark_near(v);
+        if (e >= 0) eval[ne++] = e;
+      }
+      s_->num_tool_eval[ti] = ne;
     }
   }
 
-  void mark_near(std::uint32_t v, bool eval) noexcept {
-    if (s_->node_mark[v] == s_->stamp) {
-      s_->near_eval[static_cast<std::size_t>(s_->node_near[v])] |= eval ? 1 : 0;
-      return;
+  // A new broad-phase query for tool t with radius qr: its triangles, and their touchable nodes, each once.
+  void query(int t, double qr) noexcept {
+    const auto ti = static_cast<std::size_t>(t);
+    const Core& c = cores_[t];
+    s_->query_radius[ti] = qr;
+    s_->query_a[ti] = c.a;
+    s_->query_b[ti] = c.b;
+    std::span<std::uint32_t> out(s_->tool_tri.data() + ti * kMaxNearTriangles, kMaxNearTriangles);
+    std::size_t n = m_.triangles_near(c.a, c.b, qr, out);
+    if (n > out.size()) {
+      s_->status |= kNearTruncated;
+      n = out.size();
+      s_->query_radius[ti] = -1;  // truncated: never reuse it
     }
+    s_->num_near_tri[ti] = static_cast<int>(n);
+    if (++s_->qstamp == 0) {
+      std::fill(s_->node_qmark.begin(), s_->node_qmark.end(), 0u);
+      s_->qstamp = 1;
+    }
+    std::uint32_t* nodes = s_->tool_node.data() + ti * kMaxNearNodes;
+    int nn = 0;
+    for (std::size_t i = 0; i < n; ++i)
+      for (std::uint32_t v : m_.triangle(out[i]).v) {
+        if (s_->node_qmark[v] == s_->qstamp || m_.candidate(v) < 0) continue;
+        s_->node_qmark[v] = s_->qstamp;
+        if (nn >= kMaxNearNodes) {
+          s_->status |= kNearTruncated;
+          s_->query_radius[ti] = -1;
+          break;
+        }
+        nodes[nn++] = v;
+      }
+    s_->num_tool_nodes[ti] = nn;
+  }
+
+  // Index of node v in this tick's near list, adding it; -1 when the list is full.
+  int mark_near(std::uint32_t v) noexcept {
+    if (s_->node_mark[v] == s_->stamp) return s_->node_near[v];
     if (s_->num_near_nodes >= kMaxNearNodes) {
       s_->status |= kNearTruncated;
-      return;
+      return -1;
     }
     s_->node_mark[v] = s_->stamp;
     s_->node_near[v] = s_->num_near_nodes;
-    s_->near_eval[static_cast<std::size_t>(s_->num_near_nodes)] = eval ? 1 : 0;
-    s_->near_node[static_cast<std::size_t>(s_->num_near_nodes++)] = v;
+    s_->near_node[static_cast<std::size_t>(s_->num_near_nodes)] = v;
+    return s_->num_near_nodes++;
   }
-  // u of every near node under the current point forces.
-  void eval_near() noexcept {
-    // Node forces per slot, and the slots that carry one.
+  // u of every near node under the current point forces (from near index `first` on: the others keep theirs).
+  void eval_near(int first = 0) noexcept {
+    slot_forces();
+    full_eval_ = first == 0;
+    const int nn = s_->num_near_nodes;
+    if (first >= nn) return;
+    for (int i = first; i < nn; ++i) s_->near_disp[static_cast<std::size_t>(i)].setZero();
+    accumulate(first, nn, slot_force_);
+  }
+
+  // The tick's first evaluation, incrementally: a node evaluated at the end of the last tick starts from its u
+  // then and adds C * (change of each slot's force) -- only the slots whose force changed (a moving tip's, a released
+  // point's), not all of them; the others are summed in full. Exact: the same sums, regrouped.
+  void eval_near_from_last() noexcept {
+    if (!s_->u_valid) return eval_near();
+    slot_forces();
+    full_eval_ = true;
+    V3 delta[kMaxSlots];
+    for (int a = 0; a < kMaxSlots; ++a) delta[a] = slot_force_[a] - s_->slot_force_last[static_cast<std::size_t>(a)];
+    const int nn = s_->num_near_nodes;
+    int stale = 0;
+    for (int i = 0; i < nn; ++i) {
+      const std::uint32_t k = s_->near_node[static_cast<std::size_t>(i)];
+      if (s_->node_hint_stamp[k] == s_->stamp - 1) {
+        s_->near_disp[static_cast<std::size_t>(i)] = s_->node_u[k];
+      } else {
+        s_->near_disp[static_cast<std::size_t>(i)].setZero();
+        stale_[stale++] = i;
+      }
+    }
+    // A slot whose node changed since cannot be regrouped (its block index row is the new node's).
+    for (int a = 0; a < kMaxSlots; ++a)
+      if (delta[a].squaredNorm() != 0 &&
+          s_->slots[static_cast<std::size_t>(a)].node != s_->slot_node_last[static_cast<std::size_t>(a)])
+        return eval_near();
+    accumulate_list(s_->near_node.data(), nn, nullptr, delta, /*skip_stale=*/true);
+    accumulate_list(s_->near_node.data(), stale, stale_, slot_force_, false);
+  }
+
+  void slot_forces() noexcept {
     for (int a = 0; a < kMaxSlots; ++a) slot_force_[a].setZero();
     for (int p = 0; p < s_->num_points; ++p) {
       const ContactPoint& pt = s_->points[static_cast<std::size_t>(p)];
       for (int i = 0; i < pt.num_nodes; ++i) slot_force_[pt.slot[i]] += pt.w[i] * pt.force_N;
     }
-    const int nn = s_->num_near_nodes;
-    for (int i = 0; i < nn; ++i) s_->near_disp[static_cast<std::size_t>(i)].setZero();
-    if (m_.bank().precision() == bank::Precision::kFloat32)
-      accumulate_near(m_.bank().blocks_f32().data());
-    else
-      accumulate_near(m_.bank().blocks_f64().data());
   }
 
-  // u_k += C(k, slot) f_slot over the loaded slots and the near nodes, reading the bank's blocks in place (slot
-  // major, so each slot's index row is walked once). The slot's own node uses the float64 C_nn the solve used.
+  void accumulate(int first, int nn, const V3* f) noexcept {
+    for (int i = first; i < nn; ++i) stale_[i - first] = i;
+    accumulate_list(s_->near_node.data(), nn - first, stale_, f, false);
+  }
+
+  // u_i += C(k_i, slot) f_slot for the near indices `list` (nullptr: 0..n-1; skip_stale: only nodes evaluated last
+  // tick), over the slots with a nonzero f.
+  void accumulate_list(const std::uint32_t* nodes, int n, const int* list, const V3* f, bool skip_stale) noexcept {
+    if (m_.bank().precision() == bank::Precision::kFloat32)
+      accumulate_near(m_.bank().blocks_f32().data(), nodes, n, list, f, skip_stale);
+    else
+      accumulate_near(m_.bank().blocks_f64().data(), nodes, n, list, f, skip_stale);
+  }
+
+  // Reads the bank's blocks in place, slot major (each slot's index row is walked once). The slot's own node uses
+  // the float64 C_nn the solve used.
   template <typename T>
-  void accumulate_near(const T* blocks) noexcept {
-    const int nn = s_->num_near_nodes;
+  void accumulate_near(const T* blocks, const std::uint32_t* nodes, int n, const int* list, const V3* force,
+                       bool skip_stale) noexcept {
     const std::size_t ns = m_.num_stored();
+    const std::uint32_t fresh_stamp = s_->stamp - 1;
     for (int a = 0; a < kMaxSlots; ++a) {
       const auto& sl = s_->slots[static_cast<std::size_t>(a)];
-      const V3& f = slot_force_[a];
-      if (sl.refs == 0 || f.squaredNorm() == 0) continue;
+      const V3& f = force[a];
+      if (f.squaredNorm() == 0) continue;
       const std::int32_t* idx = s_->slot_index.data() + static_cast<std::size_t>(a) * ns;
       const double f0 = f.x(), f1 = f.y(), f2 = f.z();
-      for (int i = 0; i < nn; ++i) {
-        if (!s_->near_eval[static_cast<std::size_t>(i)]) continue;
-        const std::uint32_t k = s_->near_node[static_cast<std::size_t>(i)];
+      for (int j = 0; j < n; ++j) {
+        const int i = list ? list[j] : j;
+        const std::uint32_t k = nodes[i];
+        if (skip_stale && s_->node_hint_stamp[k] != fresh_stamp) continue;
         const std::int32_t b = idx[k];
         if (b < 0) continue;
         V3& u = s_->near_disp[static_cast<std::size_t>(i)];
@@ -467,24 +561,24 @@ class Step {
   std::uint32_t add_points(bool all, int* tool_out = nullptr) noexcept {
     std::uint32_t lowest = UINT32_MAX;
     for (int t = 0; t < nt_; ++t) {
-      if (!poses_[static_cast<std::size_t>(t)].active) continue;
+      const auto ti = static_cast<std::size_t>(t);
+      if (!poses_[ti].active) continue;
       const Core& c = cores_[t];
-      const std::uint32_t* tris = s_->tool_tri.data() + static_cast<std::size_t>(t) * kMaxNearTriangles;
-      const int ntri = s_->num_near_tri[static_cast<std::size_t>(t)];
-      for (int i = 0; i < ntri; ++i)
-        for (std::uint32_t v : m_.triangle(tris[i]).v) {
-          if (m_.candidate(v) < 0 || s_->node_point[v] >= 0 || (!all && v >= lowest) ||
-              !s_->near_eval[static_cast<std::size_t>(s_->node_near[v])])
-            continue;
-          const V3 x = deformed(v);
-          if ((x - detail::closest_on_segment(c.a, c.b, x)).squaredNorm() >= c.r * c.r * (1 - 2e-9)) continue;
-          if (!all) {
-            lowest = v;
-            if (tool_out) *tool_out = t;
-            continue;
-          }
-          add_node_point(t, v);
+      const double inside2 = c.r * c.r * (1 - 2e-9);
+      const std::int32_t* eval = s_->tool_eval.data() + ti * kMaxNearNodes;
+      const int ne = s_->num_tool_eval[ti];
+      for (int j = 0; j < ne; ++j) {
+        const auto e = static_cast<std::size_t>(eval[j]);
+        const std::uint32_t v = s_->near_node[e];
+        if (s_->node_point[v] >= 0 || (!all && v >= lowest)) continue;
+        if (c.dist2(m_.rest(v) + s_->near_disp[e]) >= inside2) continue;
+        if (!all) {
+          lowest = v;
+          if (tool_out) *tool_out = t;
+          continue;
         }
+        add_node_point(t, v);
+      }
     }
     return lowest;
   }
@@ -535,32 +629,49 @@ class Step {
     return -1;
   }
 
+  // The rest-surface triangle closest to tool t's core among those it intersects, with the closest point's weights;
+  // -1 when none. Exact segment-triangle distances pick it (d^2 < r^2 is the intersection test of a sphere or a
+  // capsule); libccd's MPR confirms the winner, and a triangle it rejects is passed over (a tie at the rim).
+  int closest_touched(int t, const std::uint32_t* tris, int ntri, double best_w[3]) const noexcept {
+    const Core& c = cores_[t];
+    int rejected[4] = {-1, -1, -1, -1};
+    for (int round = 0; round < 4; ++round) {
+      double best = c.r * c.r;
+      int best_tri = -1;
+      for (int i = 0; i < ntri; ++i) {
+        const int ti = static_cast<int>(tris[i]);
+        // Cull by the triangle's bounding sphere first: the exact closest points cost several times more.
+        const double reach = std::sqrt(best) + m_.triangle_radius(tris[i]);
+        if (c.dist2(m_.triangle_center(tris[i])) >= reach * reach) continue;
+        if (std::find(rejected, rejected + round, ti) != rejected + round) continue;
+        const bank::Triangle& tr = m_.triangle(tris[i]);
+        const V3 x[3] = {m_.rest(tr.v[0]), m_.rest(tr.v[1]), m_.rest(tr.v[2])};
+        V3 q;
+        double w[3];
+        const double d2 = detail::closest_segment_triangle(c.a, c.b, x, &q, w);
+        if (d2 >= best) continue;
+        best = d2, best_tri = ti;
+        std::copy(w, w + 3, best_w);
+      }
+      if (best_tri < 0) return -1;
+      const bank::Triangle& tr = m_.triangle(static_cast<std::uint32_t>(best_tri));
+      const V3 x[3] = {m_.rest(tr.v[0]), m_.rest(tr.v[1]), m_.rest(tr.v[2])};
+      if (intersects(c, x)) return best_tri;
+      rejected[round] = best_tri;
+    }
+    return -1;
+  }
+
   // The tool's tip point: the closest point of the rest surface to the tool's core, over the triangles that the
   // narrow phase says intersect the tool. On the rest surface it depends on the tool pose only, so it moves
   // continuously with the tool (across edges the weights agree) and cannot feed back on the deformation it causes.
   // Near a vertex it duplicates that vertex's node point; the regularized solve splits the force between the two
   // and the active set drops whichever would pull.
   void update_tip(int t) noexcept {
+    const auto ti = static_cast<std::size_t>(t);
     const Core& c = cores_[t];
-    const std::uint32_t* tris = s_->tool_tri.data() + static_cast<std::size_t>(t) * kMaxNearTriangles;
-    const int ntri = s_->num_near_tri[static_cast<std::size_t>(t)];
-    double best = c.r * c.r;
-    int best_tri = -1;
-    double best_w[3] = {0, 0, 0};
-    for (int i = 0; i < ntri; ++i) {
-      // Cull by the triangle's bounding sphere first: the exact closest points cost several times more.
-      const V3& centre = m_.triangle_center(tris[i]);
-      const double reach = std::sqrt(best) + m_.triangle_radius(tris[i]);
-      if ((centre - detail::closest_on_segment(c.a, c.b, centre)).squaredNorm() >= reach * reach) continue;
-      const bank::Triangle& tr = m_.triangle(tris[i]);
-      const V3 x[3] = {m_.rest(tr.v[0]), m_.rest(tr.v[1]), m_.rest(tr.v[2])};
-      V3 q;
-      double w[3];
-      const double d2 = detail::closest_segment_triangle(c.a, c.b, x, &q, w);
-      if (d2 >= best || !intersects(c, x)) continue;
-      best = d2, best_tri = static_cast<int>(tris[i]);
-      std::copy(w, w + 3, best_w);
-    }
+    const std::uint32_t* tris = s_->tool_tri.data() + ti * kMaxNearTriangles;
+    const int ntri = s_->num_near_tri[ti];
     const int existing = tip_of(t);
     const bool sticky = cfg_.law != ContactLaw::kFrictionless;
     // The touched material point stays the same while it sticks. A Coulomb tip that slipped last tick moves on to
@@ -568,6 +679,19 @@ class Step {
     // minus the displacement there (not the rest-closest point, which the friction has dragged ahead).
     const bool slid = existing >= 0 && s_->points[static_cast<std::size_t>(existing)].slid;
     if (existing >= 0 && sticky && !slid) return;
+    int best_tri = -1;
+    double best_w[3] = {0, 0, 0};
+    if (s_->tip_memo[ti] && s_->tip_a[ti] == c.a && s_->tip_b[ti] == c.b) {  // same pose: same rest triangle
+      best_tri = s_->tip_tri[ti];
+      std::copy(s_->tip_w[ti].begin(), s_->tip_w[ti].end(), best_w);
+    } else {
+      best_tri = closest_touched(t, tris, ntri, best_w);
+      s_->tip_memo[ti] = true;
+      s_->tip_a[ti] = c.a;
+      s_->tip_b[ti] = c.b;
+      s_->tip_tri[ti] = best_tri;
+      std::copy(best_w, best_w + 3, s_->tip_w[ti].begin());
+    }
     V3 deepest = V3::Zero();
     if (slid && best_tri >= 0) {
       const bank::Triangle& tr0 = m_.triangle(static_cast<std::uint32_t>(best_tri));
@@ -598,7 +722,16 @@ class Step {
       if (existing >= 0) release_point(existing);
       return;
     }
-    for (std::uint32_t v : tr->v) mark_near(v, true);  // a new tip's nodes are evaluated from now on
+    for (std::uint32_t v : tr->v) {  // a new tip's nodes are evaluated from now on
+      const bool had = s_->node_mark[v] == s_->stamp;
+      const int e = mark_near(v);
+      if (e < 0) {  // no room left to evaluate it (kNearTruncated is set): no tip this tick
+        if (existing >= 0) release_point(existing);
+        return;
+      }
+      if (!had && s_->num_tool_eval[ti] < kMaxNearNodes)
+        s_->tool_eval[ti * kMaxNearNodes + static_cast<std::size_t>(s_->num_tool_eval[ti]++)] = e;
+    }
     ContactPoint pt;
     pt.tool = static_cast<std::int8_t>(t);
     pt.tip = true;
@@ -629,8 +762,14 @@ class Step {
 
   // ---- the dense system
   // Rows of point p: sticky/stuck points constrain all three components, frictionless/slipping ones the normal.
-  int build_rows() noexcept {
+  // Points before keep_points_ were in the last solve of this tick unchanged. A sticky (or stuck Coulomb) point's
+  // rows are the three axes whatever the deformation, so its part of W and of the factor is kept as it was and
+  // only its right-hand side is refreshed. A normal-only point re-linearizes its normal at the current deformation
+  // every solve (freezing it for the tick was measured to let energy grow in the closed loop), so its rows, and
+  // all after it, are new. *first_row gets the first row that is new.
+  int build_rows(int* first_row) noexcept {
     int m = 0;
+    *first_row = 0;
     for (int p = 0; p < s_->num_points; ++p) {
       ContactPoint& pt = s_->points[static_cast<std::size_t>(p)];
       const Core& c = cores_[pt.tool];
@@ -642,6 +781,17 @@ class Step {
       }
       if (pt.tip) out = tri_normal_of(pt);
       const bool normal_only = cfg_.law == ContactLaw::kFrictionless || pt.slip;
+      if (normal_only) keep_points_ = std::min(keep_points_, p);
+      if (p < keep_points_) {
+        V3 n, q;
+        double depth;
+        probe(c, x, out, &n, &depth, &q);
+        pt.depth_m = depth;
+        const V3 target = c.a + pt.anchor;
+        for (int i = 0; i < 3; ++i) s_->rhs[static_cast<std::size_t>(m++)] = (target - rest)(i);
+        *first_row = m;
+        continue;
+      }
       if (normal_only) {
         V3 n, q;
         double depth;
@@ -685,6 +835,9 @@ class Step {
   }
 
   M3 point_compliance(const ContactPoint& p, const ContactPoint& q) const noexcept {
+    using RowMajor3 = Eigen::Matrix<double, 3, 3, Eigen::RowMajor>;
+    if (p.num_nodes == 1 && q.num_nodes == 1)  // two node points (weights 1): the cached block itself
+      return Eigen::Map<const RowMajor3>(cache_at(*s_, p.slot[0], q.slot[0]));
     M3 r = M3::Zero();
     for (int i = 0; i < p.num_nodes; ++i)
       for (int j = 0; j < q.num_nodes; ++j)
@@ -694,38 +847,49 @@ class Step {
   }
 
   // Solves for the current rows; false when the factorization broke down.
-  bool solve(int m) noexcept {
+  // Rows before first_row are those of the last solve, whose factor w holds (symmetric systems only): the factor
+  // resumes at first_row. Otherwise (first solve of the tick, a slipping point) it is computed afresh.
+  bool solve(int m, int first_row) noexcept {
     double* w = s_->w_mat.data();
     bool symmetric = true;
     for (int r = 0; r < m; ++r)
       symmetric = symmetric && s_->row_a[static_cast<std::size_t>(r)] == s_->row_b[static_cast<std::size_t>(r)];
-    // W_rs = a_r^T P(point_r, point_s) b_s, one point-pair compliance per block of rows.
-    for (int r0 = 0; r0 < m;) {
+    if (!symmetric || !factored_symmetric_) first_row = 0;
+    // W_rs = a_r^T P(point_r, point_s) b_s, one point-pair compliance per block of rows; the lower triangle only
+    // when the system is symmetric (the Cholesky factor reads nothing else).
+    for (int r0 = first_row; r0 < m;) {
       const int pr = s_->row_point[static_cast<std::size_t>(r0)];
       int r1 = r0;
       while (r1 < m && s_->row_point[static_cast<std::size_t>(r1)] == pr) ++r1;
-      for (int c0 = 0; c0 < m;) {
+      for (int c0 = 0; c0 < (symmetric ? r1 : m);) {
         const int pc = s_->row_point[static_cast<std::size_t>(c0)];
         int c1 = c0;
         while (c1 < m && s_->row_point[static_cast<std::size_t>(c1)] == pc) ++c1;
         const M3 pcm =
             point_compliance(s_->points[static_cast<std::size_t>(pr)], s_->points[static_cast<std::size_t>(pc)]);
-        for (int r = r0; r < r1; ++r)
-          for (int c = c0; c < c1; ++c)
-            w[static_cast<std::ptrdiff_t>(r) * kLd + c] =
-                s_->row_a[static_cast<std::size_t>(r)].dot(pcm * s_->row_b[static_cast<std::size_t>(c)]);
+        for (int r = r0; r < r1; ++r) {
+          const V3 a = pcm.transpose() * s_->row_a[static_cast<std::size_t>(r)];
+          for (int c = c0; c < (symmetric && c0 == r0 ? r + 1 : c1); ++c)
+            w[static_cast<std::ptrdiff_t>(r) * kLd + c] = a.dot(s_->row_b[static_cast<std::size_t>(c)]);
+        }
         c0 = c1;
       }
       r0 = r1;
     }
-    double trace = 0;
-    for (int r = 0; r < m; ++r) trace += w[static_cast<std::ptrdiff_t>(r) * kLd + r];
-    const double eps = cfg_.regularization * trace / std::max(1, m);
-    for (int r = 0; r < m; ++r) w[static_cast<std::ptrdiff_t>(r) * kLd + r] += eps;
+    // The regularization is fixed by the first factorization of the tick (so that kept factor rows stay valid).
+    if (first_row == 0) {
+      double trace = 0;
+      for (int r = 0; r < m; ++r) trace += w[static_cast<std::ptrdiff_t>(r) * kLd + r];
+      eps_ = cfg_.regularization * trace / std::max(1, m);
+    }
+    for (int r = first_row; r < m; ++r) w[static_cast<std::ptrdiff_t>(r) * kLd + r] += eps_;
     for (int r = 0; r < m; ++r) s_->lambda[static_cast<std::size_t>(r)] = s_->rhs[static_cast<std::size_t>(r)];
     double ratio = 1;
-    const bool ok =
-        symmetric ? detail::cholesky_factor(w, m, kLd, &ratio) : detail::lu_factor(w, m, kLd, s_->piv.data(), &ratio);
+    const bool ok = symmetric ? detail::cholesky_factor_from(w, m, kLd, first_row, &ratio)
+                              : detail::lu_factor(w, m, kLd, s_->piv.data(), &ratio);
+    factored_symmetric_ = ok && symmetric;
+    s_->reused_rows += first_row;
+    s_->factored_rows += m - first_row;
     if (!ok) return false;
     s_->min_pivot_ratio = std::min(s_->min_pivot_ratio, ratio);
     if (ratio < 1e-8) s_->status |= kIllConditioned;
@@ -741,8 +905,10 @@ class Step {
   // Solves the current points' system and sets their forces; false (forces zero, kSolveFailed) on a breakdown.
   bool solve_points() noexcept {
     if (s_->num_points == 0) return true;
-    const int m = build_rows();
-    const bool ok = solve(m);
+    int first_row = 0;
+    const int m = build_rows(&first_row);
+    const bool ok = solve(m, first_row);
+    keep_points_ = ok ? s_->num_points : 0;
     for (int p = 0; p < s_->num_points; ++p) s_->points[static_cast<std::size_t>(p)].force_N.setZero();
     if (!ok) {
       s_->status |= kSolveFailed;
@@ -754,22 +920,22 @@ class Step {
     return true;
   }
 
+  // Every stuck point outside its friction cone starts slipping along its tangential force, all in one batch
+  // (one solve for all of them, not one per point). False when every stuck point is inside its cone.
   bool start_slipping() noexcept {
-    int worst = -1;
-    double worst_excess = 0;
-    V3 dir = V3::Zero();
+    bool any = false;
     for (int p = 0; p < s_->num_points; ++p) {
-      const ContactPoint& pt = s_->points[static_cast<std::size_t>(p)];
+      ContactPoint& pt = s_->points[static_cast<std::size_t>(p)];
       if (pt.slip) continue;
       const double fn = pt.force_N.dot(pt.normal);
       const V3 ft = pt.force_N - fn * pt.normal;
-      const double excess = ft.norm() - cfg_.mu * fn;
-      if (excess > worst_excess) worst_excess = excess, worst = p, dir = ft.normalized();
+      if (!(ft.norm() - cfg_.mu * fn > 0)) continue;
+      pt.slip = true;
+      pt.slip_dir = ft.normalized();
+      keep_points_ = std::min(keep_points_, p);
+      any = true;
     }
-    if (worst < 0) return false;
-    s_->points[static_cast<std::size_t>(worst)].slip = true;
-    s_->points[static_cast<std::size_t>(worst)].slip_dir = dir;
-    return true;
+    return any;
   }
 
   void finish() noexcept {
@@ -777,10 +943,17 @@ class Step {
     // near_disp is current: the loop's last action was eval_near() after the last solve. Keep |u| as next tick's
     // bound on how far each evaluated node can have moved.
     for (int i = 0; i < s_->num_near_nodes; ++i) {
-      if (!s_->near_eval[static_cast<std::size_t>(i)]) continue;
       const std::uint32_t k = s_->near_node[static_cast<std::size_t>(i)];
       s_->node_hint[k] = static_cast<float>(s_->near_disp[static_cast<std::size_t>(i)].norm());
       s_->node_hint_stamp[k] = s_->stamp;
+      s_->node_u[k] = s_->near_disp[static_cast<std::size_t>(i)];
+    }
+    // The next tick may start from these only when they are one evaluation under slot_force_ (not after a failed
+    // solve that zeroed the forces, nor a partial evaluation).
+    s_->u_valid = full_eval_ && !(s_->status & kSolveFailed);
+    for (int a = 0; a < kMaxSlots; ++a) {
+      s_->slot_force_last[static_cast<std::size_t>(a)] = slot_force_[a];
+      s_->slot_node_last[static_cast<std::size_t>(a)] = s_->slots[static_cast<std::size_t>(a)].node;
     }
     for (int p = 0; p < s_->num_points; ++p) {
       ContactPoint& pt = s_->points[static_cast<std::size_t>(p)];
@@ -811,6 +984,11 @@ class Step {
   ContactState* s_;
   Core cores_[kMaxTools]{};
   V3 slot_force_[kMaxSlots];
+  int stale_[kMaxNearNodes];
+  bool full_eval_ = false;
+  int keep_points_ = 0;              // leading points unchanged since this tick's last solve (0: none yet)
+  bool factored_symmetric_ = false;  // w holds a Cholesky factor of the last solve's rows
+  double eps_ = 0;                   // this tick's diagonal regularization
 };
 
 }  // namespace

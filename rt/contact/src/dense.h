@@ -34,6 +34,31 @@ inline bool cholesky_factor(double* a, int n, int ld, double* min_ratio) noexcep
   return true;
 }
 
+/// Row-wise (Cholesky-Banachiewicz) L L^T of the symmetric n x n matrix a, resuming at row `from`: rows < from
+/// already hold the factor of the leading from x from block (which depends on nothing else), rows >= from hold the
+/// lower triangle of a. So a system that grew by a few rows, or lost rows after its first `from`, costs only the
+/// rows that changed. Returns false when a pivot is not positive; min_ratio as in cholesky_factor (new rows only).
+inline bool cholesky_factor_from(double* a, int n, int ld, int from, double* min_ratio) noexcept {
+  double worst = 1;
+  for (int i = from; i < n; ++i) {
+    double* ri = a + static_cast<std::ptrdiff_t>(i) * ld;
+    for (int j = 0; j < i; ++j) {
+      const double* rj = a + static_cast<std::ptrdiff_t>(j) * ld;
+      double s = ri[j];
+      for (int k = 0; k < j; ++k) s -= ri[k] * rj[k];
+      ri[j] = s / rj[j];
+    }
+    const double diag0 = ri[i];
+    double d = diag0;
+    for (int k = 0; k < i; ++k) d -= ri[k] * ri[k];
+    if (!(d > 0) || !std::isfinite(d)) return false;
+    if (diag0 > 0) worst = std::fmin(worst, d / diag0);
+    ri[i] = std::sqrt(d);
+  }
+  *min_ratio = worst;
+  return true;
+}
+
 /// Solves L L^T x = b in place (b in x) with the factor from cholesky_factor.
 inline void cholesky_solve(const double* a, int n, int ld, double* x) noexcept {
   for (int i = 0; i < n; ++i) {

@@ -4,3 +4,5 @@ foreach(t IN LISTS tests)
   get_filename_component(n ${t} NAME_WE)
   th_test(contact_${n} SOURCES ${t} LIBS tensorhap::rt_contact tensorhap::builder)
 endforeach()
+# dense_test checks the private small dense solves of rt/contact/src directly.
+target_include_directories(contact_dense_test PRIVATE ${PROJECT_SOURCE_DIR}/rt/contact/src)

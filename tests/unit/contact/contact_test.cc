@@ -80,6 +80,46 @@ TEST(Contact, StickyNodePressMatchesDirectSolve) {
   EXPECT_GT(f_tool.z(), 0) << "the organ pushes the tool back up";
 }
 
+TEST(Contact, ReusedFactorizationGivesTheDirectSolve) {
+  // A sticky sphere pushed down and sideways over several ticks gains and loses points within ticks; the solver
+  // then resumes the Cholesky factor at the first changed row instead of refactoring. In every tick where it did,
+  // the forces must still be the direct sparse solve's reactions for the displacements of its points.
+  Block& b = block();
+  ContactConfig cfg;
+  cfg.law = ContactLaw::kSticky;
+  cfg.tip_points = false;
+  const ToolSpec tools[] = {sphere(0.006)};
+  ContactSolver solver(*b.contact, cfg, tools);
+  auto s = std::make_unique<ContactState>(*b.contact);
+  builder::DirectSolver direct(*b.model);
+  int checked = 0;
+  double worst = 0, fmax = 0;
+  for (int i = 0; i <= 40; ++i) {
+    const ToolPose pose{V3(0.030 + 2e-4 * i, 0.030, kLz + 0.006 - 1e-4 * i), true};
+    const std::uint64_t reused = s->reused_rows;
+    solver.step(std::span(&pose, 1), s.get());
+    ASSERT_EQ(s->status & kSolveFailed, 0u);
+    if (s->reused_rows == reused || s->num_points == 0) continue;
+    ++checked;
+    builder::ContactSet set;
+    for (int p = 0; p < s->num_points; ++p) {
+      set.nodes.push_back(b.bank->nodes()[s->points[static_cast<std::size_t>(p)].node[0]].mesh_index);
+      set.disp_m.push_back(s->points[static_cast<std::size_t>(p)].disp_m);
+    }
+    const builder::Response ref = direct.solve(set, {});
+    for (int p = 0; p < s->num_points; ++p) {
+      const auto pi = static_cast<std::size_t>(p);
+      worst = std::max(worst, (s->points[pi].force_N - ref.force_n[pi]).norm());
+      fmax = std::max(fmax, ref.force_n[pi].norm());
+    }
+  }
+  std::printf("rows factored %llu, reused %llu; %d ticks with reuse checked, worst force error %.3g of %.3g N\n",
+              static_cast<unsigned long long>(s->factored_rows), static_cast<unsigned long long>(s->reused_rows),
+              checked, worst, fmax);
+  EXPECT_GT(checked, 0) << "the active set changed within a tick: factor rows must have been reused";
+  EXPECT_LT(worst, 1e-6 * fmax);
+}
+
 TEST(Contact, FrictionlessSpherePressIsAdmissible) {
   // A 6 mm sphere pressed 4 mm into the top: several nodes in contact; each pushes (no adhesion), none of the
   // touchable nodes is left inside, forces are normal to the tool, and the total is upward.
@@ -171,6 +211,39 @@ TEST(Contact, SlidingProducesNoForceJumps) {
     // as large (continuous: about a tenth), and no 1 kHz tick may change the force by more than 5% of its peak.
     EXPECT_LT(fine, 0.2 * coarse) << "law " << static_cast<int>(law);
     EXPECT_LT(coarse, 0.05 * fmax) << "law " << static_cast<int>(law);
+  }
+}
+
+TEST(Contact, IncrementalEvaluationMatchesAFullOne) {
+  // The tick's first evaluation starts from the last tick's displacements and adds only the change of force; the
+  // result must be that of evaluating everything afresh (ContactState::u_valid = false forces that), tick by tick,
+  // for every law, with two tools (one sliding, one still) and a tool lifted off midway.
+  Block& b = block();
+  const ToolSpec tools[] = {sphere(0.003), sphere(0.004)};
+  for (ContactLaw law : {ContactLaw::kFrictionless, ContactLaw::kCoulomb, ContactLaw::kSticky}) {
+    ContactConfig cfg;
+    cfg.law = law;
+    ContactSolver solver(*b.contact, cfg, tools);
+    auto inc = std::make_unique<ContactState>(*b.contact);
+    auto full = std::make_unique<ContactState>(*b.contact);
+    double worst = 0, fmax = 0;
+    int regrouped = 0;
+    for (int i = 0; i < 400; ++i) {
+      ToolPose poses[2] = {{V3(0.015 + 5e-5 * i, 0.0291, kLz + 0.003 - 0.0015), true},
+                           {V3(0.045, 0.040, kLz + 0.004 - 0.002), i < 150 || i > 250}};
+      regrouped += inc->u_valid ? 1 : 0;
+      full->u_valid = false;
+      solver.step(poses, inc.get());
+      solver.step(poses, full.get());
+      ASSERT_EQ(inc->num_points, full->num_points) << "law " << static_cast<int>(law) << " tick " << i;
+      for (int t = 0; t < 2; ++t) {
+        worst = std::max(worst, (inc->tools[t].force_N - full->tools[t].force_N).norm());
+        fmax = std::max(fmax, full->tools[t].force_N.norm());
+      }
+    }
+    EXPECT_GT(fmax, 0);
+    EXPECT_GT(regrouped, 300) << "the incremental path must actually run";
+    EXPECT_LT(worst, 1e-9 * fmax) << "law " << static_cast<int>(law);
   }
 }
 

@@ -107,6 +107,9 @@ struct ContactState {
   std::array<ContactPoint, kMaxPoints> points{};
   int num_points = 0;
   double min_pivot_ratio = 1;  ///< smallest pivot / its diagonal in the last factorization
+  /// Cumulative counts (never reset by step): rows factored afresh, and rows whose factor was reused when the active
+  /// set grew or lost a later point within a tick (Cholesky resumed at the first changed row).
+  std::uint64_t factored_rows = 0, reused_rows = 0;
 
   // --- working storage (opaque to callers)
   struct Slot {
@@ -127,10 +130,23 @@ struct ContactState {
   std::array<Eigen::Vector3d, kMaxRows> row_a{}, row_b{};
   std::array<int, kMaxTools> num_near_tri{};
   std::array<std::uint32_t, kMaxTools * kMaxNearTriangles> tool_tri{};
+  // Per tool, the touchable nodes of its query's triangles, each once (rebuilt with the query, not every tick).
+  std::array<int, kMaxTools> num_tool_nodes{};
+  std::array<std::uint32_t, kMaxTools * kMaxNearNodes> tool_node{};
+  std::vector<std::uint32_t> node_qmark;  // per stored node: the query stamp that listed it
+  std::uint32_t qstamp = 0;
+  // This tick's near nodes: every point's nodes and the tool nodes that could be inside their tool; their
+  // displacements are evaluated. tool_eval lists, per tool, the indices into near_node of its candidates.
   std::array<std::uint32_t, kMaxNearNodes> near_node{};
   std::array<Eigen::Vector3d, kMaxNearNodes> near_disp{};
-  std::array<std::uint8_t, kMaxNearNodes> near_eval{};  // 1: evaluated (it could be inside a tool, or is a point's)
   int num_near_nodes = 0;
+  std::array<int, kMaxTools> num_tool_eval{};
+  std::array<std::int32_t, kMaxTools * kMaxNearNodes> tool_eval{};
+  // The tip search's last result per tool (it depends on the pose only): reused while the tool does not move.
+  std::array<Eigen::Vector3d, kMaxTools> tip_a{}, tip_b{};
+  std::array<std::int32_t, kMaxTools> tip_tri{};  // -1: no triangle; valid when tip_memo
+  std::array<std::array<double, 3>, kMaxTools> tip_w{};
+  std::array<bool, kMaxTools> tip_memo{};
   std::array<Eigen::Vector3d, kMaxTools> last_tip;  // NaN: none yet
   // The broad phase's last query per tool (core segment and radius, -1: none): its triangles are reused while the
   // tool stays inside it, so a slow or fixed tool does not query the BVH every tick.
@@ -142,6 +158,12 @@ struct ContactState {
   std::uint32_t stamp = 0;
   std::vector<float> node_hint;                // per stored node: |u| when last evaluated
   std::vector<std::uint32_t> node_hint_stamp;  // ... and the tick stamp of that evaluation
+  // The last tick's final evaluation: u of every near node (per stored node, valid where node_hint_stamp is that
+  // tick) under the per-slot forces it used. The next tick's first evaluation adds only C * (change of force).
+  std::vector<Eigen::Vector3d> node_u;
+  std::array<Eigen::Vector3d, kMaxSlots> slot_force_last{};
+  std::array<std::uint32_t, kMaxSlots> slot_node_last{};
+  bool u_valid = false;
 };
 
 class ContactSolver {
