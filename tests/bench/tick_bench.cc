@@ -1,17 +1,17 @@
 // tensorhap-bench-tick: the per-tick benchmark the issue asks for, in two parts, in one run.
 //
-// Part 1, compute per tick. The scene's bank (default liver_fine: 5569 nodes, 1584 candidates) is built in-process
-// and written as float32 (the scene's precision) and float64 (the same blocks). A sphere probe slides along a
-// 4 mm-radius circle at 5 cm/s (50 um per 1 kHz tick: the contact set really changes) at a constant press depth
-// below the rest surface; a fixed capsule (the scene's retractor) rests on the surface elsewhere with a couple of
-// points in every case ("2 tools"). Probe radius and press depth are searched programmatically for steady contact
-// sets of about 1, 4 and 16 probe points. Each measured tick times, with clock_gettime(CLOCK_MONOTONIC) around
-// them, ContactSolver::step + the force sum (scene -> device frame) + Safety::filter_force + J^T F + motor torques +
-// Safety::filter_torque, for the frictionless, coulomb and sticky laws, after a warm-up, back to back on a
-// SCHED_FIFO thread pinned to CPU 1 when permitted (hot caches: Part 2 gives the paced figures). Baselines in the
-// same run: each case against the 1-point case of its law, float64 against float32, and the cost of the clock
-// pair itself. Then the whole Controller::step on a SimRig (Phantom, scripted hand) for the 1-point case, with its
-// stage histograms.
+// Part 1, compute per tick (next to the machine floor: fixed 2, 5 and 15 us tasks timed the same way). The scene's bank
+// (default liver_fine: 5569 nodes, 1584 candidates) is built in-process and written as float32 (the scene's precision)
+// and float64 (the same blocks). A sphere probe slides along a 4 mm-radius circle at 5 cm/s (50 um per 1 kHz tick: the
+// contact set really changes) at a constant press depth below the rest surface; a fixed capsule (the scene's retractor)
+// rests on the surface elsewhere with a couple of points in every case ("2 tools"). Probe radius and press depth are
+// searched programmatically for steady contact sets of about 1, 4 and 16 probe points. Each measured tick times, with
+// clock_gettime(CLOCK_MONOTONIC) around them, ContactSolver::step + the force sum (scene -> device frame) +
+// Safety::filter_force + J^T F + motor torques + Safety::filter_torque, for the frictionless, coulomb and sticky laws,
+// after a warm-up, back to back on a SCHED_FIFO thread pinned to CPU 1 when permitted (hot caches: Part 2 gives the
+// paced figures). Baselines in the same run: each case against the 1-point case of its law, float64 against float32,
+// and the cost of the clock pair itself. Then the whole Controller::step on a SimRig (Phantom, scripted hand) for the
+// 1-point case, with its stage histograms.
 //
 // Part 2, wake-up jitter. rt::PeriodicLoop at 1 kHz and 4 kHz (SCHED_FIFO 80, CPU 1, memory locked) runs the real
 // controller task (liver_fine bank, SimRig, scripted press-slide-release) for N seconds; right after each, cyclictest
@@ -400,6 +400,7 @@ struct CaseResult {
   std::uint32_t faults = 0;
   double ratio_p50 = 0, ratio_p999 = 0;  // against the baseline named below
   std::string baseline;
+  std::array<double, 4> by_it_share{}, by_it_p50{};  // share of ticks and median time with 0, 1, 2, >= 3 iterations
 };
 
 const char* law_name(rt::ContactLaw l) {
@@ -451,6 +452,8 @@ CaseResult run_case(const Scenario& sc, rt::ContactLaw law, std::size_t warmup, 
   std::vector<std::int64_t> samples;
   samples.reserve(ticks);
   PointTally tally;
+  std::array<std::vector<std::int64_t>, 4> by_it;  // per-tick times by active-set iterations 0, 1, 2, >= 3
+  for (auto& v : by_it) v.reserve(ticks);
   double sink = 0;
   *rt_info = run_rt(cpu, 80, [&] {
     safety.filter_force(0, kTick_s, V3::Zero(), x_dev[0], V3::Zero(), false);  // release, then hold: arms
@@ -468,11 +471,16 @@ CaseResult run_case(const Scenario& sc, rt::ContactLaw law, std::size_t warmup, 
       sink += tau.x();
       if (k >= warmup) {
         samples.push_back(t1 - t0);
+        by_it[static_cast<std::size_t>(std::min(st->iterations, 3))].push_back(t1 - t0);
         tally.add(*st);
       }
     }
   });
   CaseResult r;
+  for (std::size_t i = 0; i < by_it.size(); ++i) {
+    r.by_it_share[i] = static_cast<double>(by_it[i].size()) / static_cast<double>(std::max<std::size_t>(1, ticks));
+    r.by_it_p50[i] = by_it[i].empty() ? 0 : summarize(std::move(by_it[i])).p50;
+  }
   r.law = law;
   r.radius_m = sc.tools[0].radius_m;
   r.depth_m = sc.depth_m;
@@ -481,6 +489,44 @@ CaseResult run_case(const Scenario& sc, rt::ContactLaw law, std::size_t warmup, 
   r.force_clamped = safety.stats().force_clamped_ticks;
   r.faults = safety.faults() | (std::isfinite(sink) ? 0u : 0x80000000u);
   return r;
+}
+
+// The machine's own tail for a task of a given length: a fixed chain of dependent arithmetic calibrated to take
+// about `target_ns`, timed exactly like a tick (same thread, CPU, priority, breather). Whatever p99.9 it shows is
+// interrupts, the hypervisor and the timer, not our code: the floor under every compute figure of that length.
+Summary machine_floor(double target_ns, std::size_t ticks, int cpu, std::uint64_t* iters_out) {
+  auto chain = [](std::uint64_t n) noexcept {
+    double x = 1.0;
+    for (std::uint64_t i = 0; i < n; ++i) x = x * 0.999999 + 1e-7;
+    return x;
+  };
+  volatile double sink = 0;
+  std::uint64_t n = 1000;
+  std::vector<std::int64_t> v;
+  v.reserve(ticks);
+  run_rt(cpu, 80, [&] {
+    for (int round = 0; round < 20; ++round) {  // calibrate: median of 200 runs per guess
+      std::vector<std::int64_t> c;
+      for (int k = 0; k < 200; ++k) {
+        const std::int64_t t0 = now_ns();
+        sink = sink + chain(n);
+        c.push_back(now_ns() - t0);
+      }
+      std::nth_element(c.begin(), c.begin() + 100, c.end());
+      const double med = static_cast<double>(std::max<std::int64_t>(1, c[100]));
+      if (std::fabs(med - target_ns) < 0.02 * target_ns) break;
+      n = std::max<std::uint64_t>(1, static_cast<std::uint64_t>(static_cast<double>(n) * target_ns / med));
+    }
+    Breather breather;
+    for (std::size_t k = 0; k < ticks; ++k) {
+      breather.maybe_rest();
+      const std::int64_t t0 = now_ns();
+      sink = sink + chain(n);
+      v.push_back(now_ns() - t0);
+    }
+  });
+  *iters_out = n;
+  return summarize(std::move(v));
 }
 
 // The cost of the timing itself: an empty region between the two clock reads.
@@ -983,6 +1029,17 @@ int main(int argc, char** argv) {
     const Rig rig = make_rig();
     RtThreadInfo rt_info;
     const Summary overhead = clock_overhead(ticks, cpu);
+    struct Floor {
+      double target_ns;
+      std::uint64_t iters = 0;
+      Summary s;
+    };
+    std::vector<Floor> floors;
+    for (double t_ns : {2000.0, 5000.0, 15000.0}) {
+      Floor f{t_ns, 0, {}};
+      f.s = machine_floor(t_ns, ticks, cpu, &f.iters);
+      floors.push_back(f);
+    }
     std::vector<CaseResult> cases;
     for (rt::ContactLaw law : {rt::ContactLaw::kFrictionless, rt::ContactLaw::kCoulomb, rt::ContactLaw::kSticky})
       for (int t = 0; t < 3; ++t) {
@@ -1036,6 +1093,12 @@ int main(int argc, char** argv) {
     if (!lock.ok) std::printf("  (mlockall: %s)\n", lock.message.c_str());
     std::printf("  clock pair (empty region): min %.0f ns, median %.0f ns, p99.9 %.0f ns\n", overhead.min, overhead.p50,
                 overhead.p999);
+    for (const Floor& f : floors)
+      std::printf(
+          "  machine floor (fixed %2.0f us of dependent arithmetic, %llu steps, timed like a tick): min %6.2f  p50 "
+          "%6.2f  p99 %6.2f  p99.9 %6.2f  max %7.2f us\n",
+          1e-3 * f.target_ns, static_cast<unsigned long long>(f.iters), 1e-3 * f.s.min, 1e-3 * f.s.p50, 1e-3 * f.s.p99,
+          1e-3 * f.s.p999, 1e-3 * f.s.max);
     std::printf("  %-13s %-7s %-8s %5s %5s %15s %4s %5s %5s %4s | %7s %7s %7s %8s %8s | %6s %7s  %s\n", "law", "case",
                 "bank", "r mm", "d mm", "probe pts", "retr", "near", "slots", "iter", "min us", "p50 us", "p99 us",
                 "p99.9 us", "max us", "x p50", "x p99.9", "goal");
@@ -1053,6 +1116,13 @@ int main(int argc, char** argv) {
         "  (near: near nodes evaluated per pass; slots: distinct constrained nodes; iter: ContactState::iterations, 0 "
         "= one solve)\n");
     std::printf("  (x p50, x p99.9: ratio to the ~1 pt case of the same law; float64 rows: to the float32 row)\n");
+    std::printf(
+        "  by active-set iterations (share of ticks, median us) for 0 | 1 | 2 | >= 3 flips after the first solve:\n");
+    for (const CaseResult& c : cases)
+      std::printf("    %-13s %-7s %-8s %5.1f%% %6.2f | %5.1f%% %6.2f | %5.1f%% %6.2f | %5.1f%% %6.2f\n",
+                  law_name(c.law), c.name.c_str(), c.precision.c_str(), 100 * c.by_it_share[0], 1e-3 * c.by_it_p50[0],
+                  100 * c.by_it_share[1], 1e-3 * c.by_it_p50[1], 100 * c.by_it_share[2], 1e-3 * c.by_it_p50[2],
+                  100 * c.by_it_share[3], 1e-3 * c.by_it_p50[3]);
     for (const CaseResult& c : cases)
       if (c.counts.not_converged || c.counts.cap || c.counts.ill || c.counts.truncated || c.counts.failed || c.faults)
         std::printf(
@@ -1134,6 +1204,11 @@ int main(int argc, char** argv) {
       o << "clock_overhead,clock pair,,,,,,,,,";
       srow(overhead);
       o << ",,,\n";
+      for (const Floor& f : floors) {
+        o << "machine_floor,fixed " << num(1e-3 * f.target_ns) << " us,,,,,,,,,";
+        srow(f.s);
+        o << ",,,\n";
+      }
       for (const CaseResult& c : cases) {
         o << "compute," << c.name << "," << law_name(c.law) << "," << c.precision << "," << num(1e3 * c.radius_m) << ","
           << num(1e3 * c.depth_m) << "," << num(c.counts.probe_mean) << "," << c.counts.probe_min << ","
@@ -1187,7 +1262,11 @@ int main(int argc, char** argv) {
       o << "  \"goal\": {\"p50_ns\": " << kGoalMedianNs << ", \"p999_ns\": " << kGoalP999Ns << "},\n";
       o << "  \"part1_thread\": {\"fifo\": " << (rt_info.fifo ? "true" : "false") << ", \"cpu\": " << cpu
         << ", \"memory_locked\": " << (lock.ok ? "true" : "false") << "},\n";
-      o << "  \"clock_overhead\": " << json_summary(overhead) << ",\n  \"compute\": [";
+      o << "  \"clock_overhead\": " << json_summary(overhead) << ",\n  \"machine_floor\": [";
+      for (std::size_t i = 0; i < floors.size(); ++i)
+        o << (i ? ", " : "") << "{\"target_us\": " << num(1e-3 * floors[i].target_ns)
+          << ", \"t\": " << json_summary(floors[i].s) << "}";
+      o << "],\n  \"compute\": [";
       for (std::size_t i = 0; i < cases.size(); ++i) {
         const CaseResult& c = cases[i];
         o << (i ? ",\n    " : "\n    ") << "{\"case\": " << json_str(c.name) << ", \"target_points\": " << c.target

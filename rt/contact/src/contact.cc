@@ -185,6 +185,9 @@ void ContactSolver::reset(ContactState* s) noexcept {
   for (auto& n : s->num_tool_nodes) n = 0;
   s->tip_memo.fill(false);
   s->u_valid = false;
+  s->hint_floor = s->stamp;
+  s->fact_points = 0;
+  s->fact_symmetric = false;
   for (auto& t : s->tools) t = ToolResult{};
   s->status = kContactOk;
 }
@@ -221,6 +224,9 @@ class Step {
   void run() noexcept {
     s_->status = kContactOk;
     s_->min_pivot_ratio = 1;
+    keep_points_ = std::min(s_->fact_points, s_->num_points);
+    factored_symmetric_ = s_->fact_symmetric;
+    eps_ = s_->fact_eps;
     for (int t = 0; t < kMaxTools; ++t) cores_[t] = t < nt_ ? core_of(tools_[t], poses_[t]) : Core{};
     drop_inactive_tools();
     gather_near();
@@ -248,6 +254,9 @@ class Step {
     if (!converged) s_->status |= kNotConverged;
     s_->iterations = it;
     finish();
+    s_->fact_points = keep_points_;
+    s_->fact_symmetric = factored_symmetric_;
+    s_->fact_eps = eps_;
   }
 
  private:
@@ -345,10 +354,15 @@ class Step {
     return true;
   }
 
+  // A tool lifted off: its points go, and the surface springs back by more than the filter's per-tick margin, so
+  // the positions evaluated before are not used to skip nodes this tick.
   void drop_inactive_tools() noexcept {
     for (int p = s_->num_points - 1; p >= 0; --p) {
       const int t = s_->points[static_cast<std::size_t>(p)].tool;
-      if (t >= nt_ || !poses_[static_cast<std::size_t>(t)].active) release_point(p);
+      if (t >= nt_ || !poses_[static_cast<std::size_t>(t)].active) {
+        release_point(p);
+        s_->hint_floor = s_->stamp;
+      }
     }
   }
 
@@ -359,7 +373,9 @@ class Step {
     ++s_->stamp;
     if (s_->stamp == 0) {  // wrapped: clear the marks once every 2^32 ticks
       std::fill(s_->node_mark.begin(), s_->node_mark.end(), 0u);
+      std::fill(s_->node_hint_stamp.begin(), s_->node_hint_stamp.end(), 0u);
       s_->stamp = 1;
+      s_->hint_floor = 0;
     }
     s_->num_near_nodes = 0;
     // Nodes of existing points first, whatever the search finds (a sticky point can be dragged far): there are at
@@ -392,9 +408,9 @@ class Step {
       double& qr = s_->query_radius[ti];
       const double drift = std::max((c.a - s_->query_a[ti]).norm(), (c.b - s_->query_b[ti]).norm());
       if (!(qr >= 0 && drift + radius <= qr)) query(t, radius + std::min(0.5 * c.r, 1e-3));
-      // Only touchable nodes that could be inside the tool need their displacement: those whose rest position is
-      // within the radius plus how far they can have moved (last tick's |u| when it was evaluated then, plus the
-      // tool's travel; otherwise the conservative bound of the search).
+      // Only touchable nodes that could be inside the tool need their displacement: those whose last evaluated
+      // position is within the radius plus the tool's travel and a margin, and, for a node not evaluated last tick,
+      // whose rest position is within the radius plus the search's conservative bound on how far it has moved.
       const double unknown = 1.25 * moved + travel + 1e-4 * m_.length_scale_m();
       const std::uint32_t* nodes = s_->tool_node.data() + ti * kMaxNearNodes;
       std::int32_t* eval = s_->tool_eval.data() + ti * kMaxNearNodes;
@@ -402,15 +418,22 @@ class Step {
       const int nn = s_->num_tool_nodes[ti];
       for (int i = 0; i < nn; ++i) {
         const std::uint32_t v = nodes[i];
-        const bool fresh = s_->node_hint_stamp[v] == s_->stamp - 1;
-        const double reach = c.r + (fresh ? s_->node_hint[v] + 2 * travel + 0.05 * c.r : unknown);
-        if (c.dist2(m_.rest(v)) >= reach * reach) continue;
+        // Evaluated last tick: where it was then (rest + u), within a margin for how far it can have moved since.
+        // Otherwise its rest position, within the search's conservative bound.
+        const std::uint32_t age = s_->stamp - s_->node_hint_stamp[v];
+        const bool known = s_->node_hint_stamp[v] > s_->hint_floor && age <= kMaxAge;
+        const double reach = c.r + (known ? age * (2 * travel + 0.05 * c.r) : unknown);
+        if (c.dist2(known ? V3(m_.rest(v) + s_->node_u[v]) : m_.rest(v)) >= reach * reach) continue;
         const int e = mark_near(v);
         if (e >= 0) eval[ne++] = e;
       }
       s_->num_tool_eval[ti] = ne;
     }
   }
+
+  // Ticks a node's last evaluated position stays usable for the filter. One: with 8 (and a margin growing per tick)
+  // NearNodeFilterMissesNoNodeInside found nodes 0.17 mm inside a Coulomb tool that the filter had skipped.
+  static constexpr std::uint32_t kMaxAge = 1;
 
   // A new broad-phase query for tool t with radius qr: its triangles, and their touchable nodes, each once.
   void query(int t, double qr) noexcept {
@@ -520,35 +543,45 @@ class Step {
       accumulate_near(m_.bank().blocks_f64().data(), nodes, n, list, f, skip_stale);
   }
 
-  // Reads the bank's blocks in place, slot major (each slot's index row is walked once). The slot's own node uses
-  // the float64 C_nn the solve used.
+  // Reads the bank's blocks in place, node major: each node's u is summed in registers over the slots that carry
+  // a force, and a pruned block reads a zero block instead of branching (two thirds of the blocks are pruned, so a
+  // branch would mispredict). The slot's own node uses the float64 C_nn the solve used.
   template <typename T>
   void accumulate_near(const T* blocks, const std::uint32_t* nodes, int n, const int* list, const V3* force,
                        bool skip_stale) noexcept {
+    static constexpr T kZero[9] = {};
     const std::size_t ns = m_.num_stored();
     const std::uint32_t fresh_stamp = s_->stamp - 1;
+    int na = 0;
+    int slot[kMaxSlots];
+    const std::int32_t* idx[kMaxSlots];
     for (int a = 0; a < kMaxSlots; ++a) {
-      const auto& sl = s_->slots[static_cast<std::size_t>(a)];
-      const V3& f = force[a];
-      if (f.squaredNorm() == 0) continue;
-      const std::int32_t* idx = s_->slot_index.data() + static_cast<std::size_t>(a) * ns;
-      const double f0 = f.x(), f1 = f.y(), f2 = f.z();
-      for (int j = 0; j < n; ++j) {
-        const int i = list ? list[j] : j;
-        const std::uint32_t k = nodes[i];
-        if (skip_stale && s_->node_hint_stamp[k] != fresh_stamp) continue;
-        const std::int32_t b = idx[k];
-        if (b < 0) continue;
-        V3& u = s_->near_disp[static_cast<std::size_t>(i)];
-        if (k == sl.node) {
-          u += Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(cache_at(*s_, a, a)) * f;
+      if (force[a].squaredNorm() == 0) continue;
+      slot[na] = a;
+      idx[na++] = s_->slot_index.data() + static_cast<std::size_t>(a) * ns;
+    }
+    if (na == 0) return;
+    for (int j = 0; j < n; ++j) {
+      const int i = list ? list[j] : j;
+      const std::uint32_t k = nodes[i];
+      if (skip_stale && s_->node_hint_stamp[k] != fresh_stamp) continue;
+      double u0 = 0, u1 = 0, u2 = 0;
+      for (int q = 0; q < na; ++q) {
+        const int a = slot[q];
+        const V3& f = force[a];
+        if (k == s_->slots[static_cast<std::size_t>(a)].node) {
+          const V3 c = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(cache_at(*s_, a, a)) * f;
+          u0 += c.x(), u1 += c.y(), u2 += c.z();
           continue;
         }
-        const T* m = blocks + 9 * static_cast<std::size_t>(b);
-        u.x() += static_cast<double>(m[0]) * f0 + static_cast<double>(m[1]) * f1 + static_cast<double>(m[2]) * f2;
-        u.y() += static_cast<double>(m[3]) * f0 + static_cast<double>(m[4]) * f1 + static_cast<double>(m[5]) * f2;
-        u.z() += static_cast<double>(m[6]) * f0 + static_cast<double>(m[7]) * f1 + static_cast<double>(m[8]) * f2;
+        const std::int32_t b = idx[q][k];
+        const T* m = b >= 0 ? blocks + 9 * static_cast<std::size_t>(b) : kZero;
+        const double f0 = f.x(), f1 = f.y(), f2 = f.z();
+        u0 += static_cast<double>(m[0]) * f0 + static_cast<double>(m[1]) * f1 + static_cast<double>(m[2]) * f2;
+        u1 += static_cast<double>(m[3]) * f0 + static_cast<double>(m[4]) * f1 + static_cast<double>(m[5]) * f2;
+        u2 += static_cast<double>(m[6]) * f0 + static_cast<double>(m[7]) * f1 + static_cast<double>(m[8]) * f2;
       }
+      s_->near_disp[static_cast<std::size_t>(i)] += V3(u0, u1, u2);
     }
   }
 
@@ -751,6 +784,7 @@ class Step {
       if (same) {
         for (int i = 0; i < 3; ++i) e.w[i] = pt.w[i];
         if (slid) e.anchor = pt.anchor, e.slid = false;
+        keep_points_ = std::min(keep_points_, existing);  // its rows changed
         return;
       }
       const V3 f = e.force_N;  // onto the next triangle: same point, other nodes; keep the force as a start
@@ -920,22 +954,27 @@ class Step {
     return true;
   }
 
-  // Every stuck point outside its friction cone starts slipping along its tangential force, all in one batch
-  // (one solve for all of them, not one per point). False when every stuck point is inside its cone.
+  // The stuck point farthest outside its friction cone starts slipping along its tangential force; false when
+  // every stuck point is inside its cone. One at a time: letting every violating point slip at once was measured
+  // to leave nodes 1 mm inside the tool (NearNodeFilterMissesNoNodeInside), the worst first does not.
   bool start_slipping() noexcept {
-    bool any = false;
+    int worst = -1;
+    double worst_excess = 0;
+    V3 dir = V3::Zero();
     for (int p = 0; p < s_->num_points; ++p) {
-      ContactPoint& pt = s_->points[static_cast<std::size_t>(p)];
+      const ContactPoint& pt = s_->points[static_cast<std::size_t>(p)];
       if (pt.slip) continue;
       const double fn = pt.force_N.dot(pt.normal);
       const V3 ft = pt.force_N - fn * pt.normal;
-      if (!(ft.norm() - cfg_.mu * fn > 0)) continue;
-      pt.slip = true;
-      pt.slip_dir = ft.normalized();
-      keep_points_ = std::min(keep_points_, p);
-      any = true;
+      const double excess = ft.norm() - cfg_.mu * fn;
+      if (excess > worst_excess) worst_excess = excess, worst = p, dir = ft.normalized();
     }
-    return any;
+    if (worst < 0) return false;
+    ContactPoint& pt = s_->points[static_cast<std::size_t>(worst)];
+    pt.slip = true;
+    pt.slip_dir = dir;
+    keep_points_ = std::min(keep_points_, worst);
+    return true;
   }
 
   void finish() noexcept {
@@ -972,6 +1011,7 @@ class Step {
         pt.anchor = rest + u - c.a;
         pt.slip = false;
         pt.slid = true;
+        keep_points_ = std::min(keep_points_, p);  // stuck again next tick: other rows
       }
     }
   }
@@ -986,9 +1026,9 @@ class Step {
   V3 slot_force_[kMaxSlots];
   int stale_[kMaxNearNodes];
   bool full_eval_ = false;
-  int keep_points_ = 0;              // leading points unchanged since this tick's last solve (0: none yet)
+  int keep_points_ = 0;              // leading points unchanged since the last solve (ContactState::fact_points)
   bool factored_symmetric_ = false;  // w holds a Cholesky factor of the last solve's rows
-  double eps_ = 0;                   // this tick's diagonal regularization
+  double eps_ = 0;                   // the diagonal shift of that factor
 };
 
 }  // namespace

@@ -158,12 +158,18 @@ struct ContactState {
   std::uint32_t stamp = 0;
   std::vector<float> node_hint;                // per stored node: |u| when last evaluated
   std::vector<std::uint32_t> node_hint_stamp;  // ... and the tick stamp of that evaluation
+  std::uint32_t hint_floor = 0;  // evaluations at or before this stamp predate a release: not used by the filter
   // The last tick's final evaluation: u of every near node (per stored node, valid where node_hint_stamp is that
   // tick) under the per-slot forces it used. The next tick's first evaluation adds only C * (change of force).
   std::vector<Eigen::Vector3d> node_u;
   std::array<Eigen::Vector3d, kMaxSlots> slot_force_last{};
   std::array<std::uint32_t, kMaxSlots> slot_node_last{};
   bool u_valid = false;
+  // The factor w_mat holds: of the rows of the first fact_points points (kept from tick to tick while they do not
+  // change: a sticky press that holds its set reuses it whole), symmetric (Cholesky), with diagonal shift fact_eps.
+  int fact_points = 0;
+  bool fact_symmetric = false;
+  double fact_eps = 0;
 };
 
 class ContactSolver {
