@@ -16,3 +16,16 @@ add_library(tensorhap::rig_sim ALIAS tensorhap_rig_sim)
 set_target_properties(tensorhap_rig_sim PROPERTIES EXPORT_NAME rig_sim)
 install(TARGETS tensorhap_rig_sim EXPORT tensorhapTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+
+# canopen: the CANopen master's protocol core for CiA 402 amplifiers (NMT, heartbeat, EMCY, SDO client, CiA 402
+# state machine, PDO layouts, unit scaling). Pure and deterministic: no sockets, no clock (time is an argument),
+# only the C++ standard library. The SocketCAN layer and the can rig build on it (issue 4).
+file(GLOB canopen_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/canopen/src/*.cc)
+add_library(tensorhap_canopen ${canopen_srcs})
+target_include_directories(tensorhap_canopen PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/canopen/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(tensorhap_canopen PRIVATE $<BUILD_INTERFACE:tensorhap_warnings>)
+add_library(tensorhap::canopen ALIAS tensorhap_canopen)
+set_target_properties(tensorhap_canopen PROPERTIES EXPORT_NAME canopen)
+install(TARGETS tensorhap_canopen EXPORT tensorhapTargets
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
