@@ -141,7 +141,6 @@ ContactState::ContactState(const ContactModel& model)
       node_mark(model.num_stored(), 0),
       node_near(model.num_stored(), -1),
       node_point(model.num_stored(), -1),
-      node_hint(model.num_stored(), 0.0f),
       node_hint_stamp(model.num_stored(), 0u),
       node_u(model.num_stored(), Eigen::Vector3d::Zero()) {
   for (auto& f : slot_force_last) f.setZero();
@@ -419,11 +418,11 @@ class Step {
       for (int i = 0; i < nn; ++i) {
         const std::uint32_t v = nodes[i];
         // Evaluated last tick: where it was then (rest + u), within a margin for how far it can have moved since.
-        // Otherwise its rest position, within the search's conservative bound.
-        const std::uint32_t age = s_->stamp - s_->node_hint_stamp[v];
-        const bool known = s_->node_hint_stamp[v] > s_->hint_floor && age <= kMaxAge;
-        const double reach = c.r + (known ? age * (2 * travel + 0.05 * c.r) : unknown);
-        if (c.dist2(known ? V3(m_.rest(v) + s_->node_u[v]) : m_.rest(v)) >= reach * reach) continue;
+        // Otherwise its rest position, within the search's conservative bound. (Older positions with a margin per
+        // tick were tried: NearNodeFilterMissesNoNodeInside found nodes inside a Coulomb tool that they skipped.)
+        const bool fresh = evaluated_last_tick(v) && s_->node_hint_stamp[v] > s_->hint_floor;
+        const double reach = c.r + (fresh ? 2 * travel + 0.05 * c.r : unknown);
+        if (c.dist2(fresh ? V3(m_.rest(v) + s_->node_u[v]) : m_.rest(v)) >= reach * reach) continue;
         const int e = mark_near(v);
         if (e >= 0) eval[ne++] = e;
       }
@@ -431,9 +430,8 @@ class Step {
     }
   }
 
-  // Ticks a node's last evaluated position stays usable for the filter. One: with 8 (and a margin growing per tick)
-  // NearNodeFilterMissesNoNodeInside found nodes 0.17 mm inside a Coulomb tool that the filter had skipped.
-  static constexpr std::uint32_t kMaxAge = 1;
+  // Node k's displacement was evaluated at the end of the last tick (node_u[k] holds it).
+  bool evaluated_last_tick(std::uint32_t k) const noexcept { return s_->node_hint_stamp[k] == s_->stamp - 1; }
 
   // A new broad-phase query for tool t with radius qr: its triangles, and their touchable nodes, each once.
   void query(int t, double qr) noexcept {
@@ -487,9 +485,8 @@ class Step {
     slot_forces();
     full_eval_ = first == 0;
     const int nn = s_->num_near_nodes;
-    if (first >= nn) return;
     for (int i = first; i < nn; ++i) s_->near_disp[static_cast<std::size_t>(i)].setZero();
-    accumulate(first, nn, slot_force_);
+    accumulate(first, nn - first, nullptr, slot_force_, /*only_fresh=*/false);
   }
 
   // The tick's first evaluation, incrementally: a node evaluated at the end of the last tick starts from its u
@@ -498,27 +495,27 @@ class Step {
   void eval_near_from_last() noexcept {
     if (!s_->u_valid) return eval_near();
     slot_forces();
-    full_eval_ = true;
     V3 delta[kMaxSlots];
-    for (int a = 0; a < kMaxSlots; ++a) delta[a] = slot_force_[a] - s_->slot_force_last[static_cast<std::size_t>(a)];
+    for (int a = 0; a < kMaxSlots; ++a) {
+      const auto ai = static_cast<std::size_t>(a);
+      delta[a] = slot_force_[a] - s_->slot_force_last[ai];
+      // A slot whose node changed since cannot be regrouped (its block index row is the new node's).
+      if (delta[a].squaredNorm() != 0 && s_->slots[ai].node != s_->slot_node_last[ai]) return eval_near();
+    }
+    full_eval_ = true;
     const int nn = s_->num_near_nodes;
     int stale = 0;
     for (int i = 0; i < nn; ++i) {
       const std::uint32_t k = s_->near_node[static_cast<std::size_t>(i)];
-      if (s_->node_hint_stamp[k] == s_->stamp - 1) {
+      if (evaluated_last_tick(k)) {
         s_->near_disp[static_cast<std::size_t>(i)] = s_->node_u[k];
       } else {
         s_->near_disp[static_cast<std::size_t>(i)].setZero();
         stale_[stale++] = i;
       }
     }
-    // A slot whose node changed since cannot be regrouped (its block index row is the new node's).
-    for (int a = 0; a < kMaxSlots; ++a)
-      if (delta[a].squaredNorm() != 0 &&
-          s_->slots[static_cast<std::size_t>(a)].node != s_->slot_node_last[static_cast<std::size_t>(a)])
-        return eval_near();
-    accumulate_list(s_->near_node.data(), nn, nullptr, delta, /*skip_stale=*/true);
-    accumulate_list(s_->near_node.data(), stale, stale_, slot_force_, false);
+    accumulate(0, nn, nullptr, delta, /*only_fresh=*/true);
+    accumulate(0, stale, stale_, slot_force_, /*only_fresh=*/false);
   }
 
   void slot_forces() noexcept {
@@ -529,29 +526,23 @@ class Step {
     }
   }
 
-  void accumulate(int first, int nn, const V3* f) noexcept {
-    for (int i = first; i < nn; ++i) stale_[i - first] = i;
-    accumulate_list(s_->near_node.data(), nn - first, stale_, f, false);
-  }
-
-  // u_i += C(k_i, slot) f_slot for the near indices `list` (nullptr: 0..n-1; skip_stale: only nodes evaluated last
-  // tick), over the slots with a nonzero f.
-  void accumulate_list(const std::uint32_t* nodes, int n, const int* list, const V3* f, bool skip_stale) noexcept {
+  // near_disp[i] += sum over slots of C(near_node[i], slot) f_slot, for i = list[j] (list null: i = first + j),
+  // j < n, over the slots with a nonzero f; only_fresh: only nodes evaluated last tick.
+  void accumulate(int first, int n, const int* list, const V3* f, bool only_fresh) noexcept {
+    if (n <= 0) return;
     if (m_.bank().precision() == bank::Precision::kFloat32)
-      accumulate_near(m_.bank().blocks_f32().data(), nodes, n, list, f, skip_stale);
+      accumulate_near(m_.bank().blocks_f32().data(), first, n, list, f, only_fresh);
     else
-      accumulate_near(m_.bank().blocks_f64().data(), nodes, n, list, f, skip_stale);
+      accumulate_near(m_.bank().blocks_f64().data(), first, n, list, f, only_fresh);
   }
 
   // Reads the bank's blocks in place, node major: each node's u is summed in registers over the slots that carry
   // a force, and a pruned block reads a zero block instead of branching (two thirds of the blocks are pruned, so a
   // branch would mispredict). The slot's own node uses the float64 C_nn the solve used.
   template <typename T>
-  void accumulate_near(const T* blocks, const std::uint32_t* nodes, int n, const int* list, const V3* force,
-                       bool skip_stale) noexcept {
+  void accumulate_near(const T* blocks, int first, int n, const int* list, const V3* force, bool only_fresh) noexcept {
     static constexpr T kZero[9] = {};
     const std::size_t ns = m_.num_stored();
-    const std::uint32_t fresh_stamp = s_->stamp - 1;
     int na = 0;
     int slot[kMaxSlots];
     const std::int32_t* idx[kMaxSlots];
@@ -562,9 +553,9 @@ class Step {
     }
     if (na == 0) return;
     for (int j = 0; j < n; ++j) {
-      const int i = list ? list[j] : j;
-      const std::uint32_t k = nodes[i];
-      if (skip_stale && s_->node_hint_stamp[k] != fresh_stamp) continue;
+      const int i = list ? list[j] : first + j;
+      const std::uint32_t k = s_->near_node[static_cast<std::size_t>(i)];
+      if (only_fresh && !evaluated_last_tick(k)) continue;
       double u0 = 0, u1 = 0, u2 = 0;
       for (int q = 0; q < na; ++q) {
         const int a = slot[q];
@@ -979,11 +970,10 @@ class Step {
 
   void finish() noexcept {
     for (int t = 0; t < kMaxTools; ++t) s_->tools[static_cast<std::size_t>(t)] = ToolResult{};
-    // near_disp is current: the loop's last action was eval_near() after the last solve. Keep |u| as next tick's
-    // bound on how far each evaluated node can have moved.
+    // near_disp is current: the loop's last action was eval_near() after the last solve. Keep each node's u for the
+    // next tick's filter (where it was) and incremental evaluation (the sum to start from).
     for (int i = 0; i < s_->num_near_nodes; ++i) {
       const std::uint32_t k = s_->near_node[static_cast<std::size_t>(i)];
-      s_->node_hint[k] = static_cast<float>(s_->near_disp[static_cast<std::size_t>(i)].norm());
       s_->node_hint_stamp[k] = s_->stamp;
       s_->node_u[k] = s_->near_disp[static_cast<std::size_t>(i)];
     }

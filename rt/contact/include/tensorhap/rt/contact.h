@@ -156,8 +156,7 @@ struct ContactState {
   std::vector<std::int32_t> node_near;   // per stored node: index into near_node (valid when marked)
   std::vector<std::int32_t> node_point;  // per stored node: the node point it belongs to, or -1
   std::uint32_t stamp = 0;
-  std::vector<float> node_hint;                // per stored node: |u| when last evaluated
-  std::vector<std::uint32_t> node_hint_stamp;  // ... and the tick stamp of that evaluation
+  std::vector<std::uint32_t> node_hint_stamp;  // per stored node: the tick stamp of its last evaluation
   std::uint32_t hint_floor = 0;  // evaluations at or before this stamp predate a release: not used by the filter
   // The last tick's final evaluation: u of every near node (per stored node, valid where node_hint_stamp is that
   // tick) under the per-slot forces it used. The next tick's first evaluation adds only C * (change of force).
