@@ -51,9 +51,14 @@ struct Recorder : Task {
   void on_stop() noexcept override { ++stops; }
 };
 
-// Deadlines are start + k * period; a gap of m periods means m - 1 skipped deadlines.
-void expect_periodic(const Recorder& r, std::int64_t period, std::uint64_t skipped) {
-  std::uint64_t gaps = 0;
+// Deadlines are first + k * period; a gap of m periods means m - 1 skipped deadlines. The first tick may itself come
+// late by whole periods (a loaded machine): those deadlines were skipped too.
+void expect_periodic(const Recorder& r, std::int64_t first_deadline, std::int64_t period, std::uint64_t skipped) {
+  ASSERT_GT(r.n, 0u);
+  const std::int64_t lead = r.infos[0].deadline_ns - first_deadline;
+  ASSERT_GE(lead, 0);
+  ASSERT_EQ(lead % period, 0);
+  std::uint64_t gaps = static_cast<std::uint64_t>(lead / period);
   for (std::size_t k = 0; k < r.n; ++k) {
     const TickInfo& t = r.infos[k];
     ASSERT_EQ(t.tick, k);
@@ -86,8 +91,7 @@ TEST_P(AtRate, RunsExactlyNTicksOnAStrictlyPeriodicGrid) {
   EXPECT_TRUE(task->on_loop_thread);
   EXPECT_EQ(s.wake_jitter_ns.count(), n);
   EXPECT_EQ(s.compute_ns.count(), n);
-  EXPECT_EQ(s.counters.first_deadline_ns, task->infos[0].deadline_ns);
-  expect_periodic(*task, cfg.period_ns(), s.counters.skipped_deadlines);
+  expect_periodic(*task, s.counters.first_deadline_ns, cfg.period_ns(), s.counters.skipped_deadlines);
   // Figures for the log, not assertions (the machine is shared).
   std::printf(
       "[ figures  ] %.0f Hz, %s: wake jitter p50 %lld p99 %lld p99.9 %lld max %lld ns; overruns %llu, "
@@ -142,7 +146,7 @@ TEST(Simulated, OverrunFaultRaisedExactlyWhenTheStreakIsReached) {
   EXPECT_EQ(s.counters.overrun_faults, 1u);
   // Two 1.5-period ticks in a row end 3 periods after the first one's deadline: one deadline is dropped each time.
   EXPECT_EQ(s.counters.skipped_deadlines, 2u);
-  expect_periodic(r, p, 2);
+  expect_periodic(r, s.counters.first_deadline_ns, p, 2);
 }
 
 TEST(Simulated, LateWakeSkipsMissedDeadlinesInsteadOfBursting) {
@@ -159,7 +163,21 @@ TEST(Simulated, LateWakeSkipsMissedDeadlinesInsteadOfBursting) {
   EXPECT_EQ(r.infos[5].wake_ns, r.infos[5].deadline_ns);
   EXPECT_EQ(s.wake_jitter_ns.max(), p * 7 / 2);  // jitter is measured before skipping
   EXPECT_EQ(s.counters.overruns, 0u);            // the work itself was on time
-  expect_periodic(r, p, 3);
+  expect_periodic(r, s.counters.first_deadline_ns, p, 3);
+}
+
+TEST(Simulated, ALateFirstWakeSkipsFromTheFirstDeadline) {
+  const std::int64_t p = 250'000;
+  Costs costs;
+  costs.delay[0] = p * 10 + p / 4;  // the very first wake-up comes 10.25 periods late (seen in CI under ASan)
+  Recorder r;
+  LoopStats s;
+  PeriodicLoop::run_simulated(r, 10, p, &s, {.start_ns = 1000, .timing = &costs});
+  EXPECT_EQ(s.counters.first_deadline_ns, 1000 + p);
+  EXPECT_EQ(s.counters.skipped_deadlines, 10u);
+  EXPECT_EQ(r.infos[0].deadline_ns, s.counters.first_deadline_ns + 10 * p);
+  EXPECT_EQ(r.infos[0].wake_ns - r.infos[0].deadline_ns, p / 4);
+  expect_periodic(r, s.counters.first_deadline_ns, p, 10);
 }
 
 TEST(PeriodicLoop, DeliberateOverrunsRaiseTheFaultAtTheConfiguredStreak) {
@@ -181,7 +199,7 @@ TEST(PeriodicLoop, DeliberateOverrunsRaiseTheFaultAtTheConfiguredStreak) {
   EXPECT_GE(s.counters.overruns, 3u);
   EXPECT_GE(s.counters.longest_overrun_streak, 3u);
   EXPECT_GE(s.counters.overrun_faults, 1u);
-  expect_periodic(*task, cfg.period_ns(), s.counters.skipped_deadlines);
+  expect_periodic(*task, s.counters.first_deadline_ns, cfg.period_ns(), s.counters.skipped_deadlines);
 }
 
 TEST(PeriodicLoop, LongStallSkipsDeadlines) {
@@ -194,7 +212,7 @@ TEST(PeriodicLoop, LongStallSkipsDeadlines) {
   EXPECT_EQ(task->n, 20u);
   EXPECT_GE(loop.stats().counters.skipped_deadlines, 2u);
   EXPECT_GE(task->infos[6].deadline_ns - task->infos[5].deadline_ns, 3 * cfg.period_ns());
-  expect_periodic(*task, cfg.period_ns(), loop.stats().counters.skipped_deadlines);
+  expect_periodic(*task, loop.stats().counters.first_deadline_ns, cfg.period_ns(), loop.stats().counters.skipped_deadlines);
 }
 
 TEST(PeriodicLoop, StopFlagEndsTheLoopAndCountersAreReadableWhileRunning) {
