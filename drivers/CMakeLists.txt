@@ -29,3 +29,16 @@ add_library(tensorhap::canopen ALIAS tensorhap_canopen)
 set_target_properties(tensorhap_canopen PROPERTIES EXPORT_NAME canopen)
 install(TARGETS tensorhap_canopen EXPORT tensorhapTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+
+# socketcan: the CAN_RAW socket under the CANopen master (issue 4): non-blocking send/receive with kernel filters,
+# error frames feeding a bus-state machine, SO_TIMESTAMPNS and SO_RXQ_OVFL. Depends only on canopen (CanFrame) and
+# Linux headers; the host kernel here has no AF_CAN, so it is exercised on vcan0 inside user-mode Linux (tests/hil).
+file(GLOB socketcan_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/socketcan/src/*.cc)
+add_library(tensorhap_socketcan ${socketcan_srcs})
+target_include_directories(tensorhap_socketcan PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/socketcan/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(tensorhap_socketcan PUBLIC tensorhap::canopen PRIVATE $<BUILD_INTERFACE:tensorhap_warnings>)
+add_library(tensorhap::socketcan ALIAS tensorhap_socketcan)
+set_target_properties(tensorhap_socketcan PROPERTIES EXPORT_NAME socketcan)
+install(TARGETS tensorhap_socketcan EXPORT tensorhapTargets
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})

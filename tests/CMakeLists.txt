@@ -36,3 +36,4 @@ endif()
 add_test(NAME tensorhapd_smoke COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/integration/tensorhapd_smoke.sh
                                        ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
 set_tests_properties(tensorhapd_smoke PROPERTIES LABELS "integration" TIMEOUT 120)
+add_subdirectory(hil)
