@@ -7,7 +7,7 @@ add_library(tensorhap_daemon_config tensorhapd/config.cc)
 add_library(tensorhap::daemon_config ALIAS tensorhap_daemon_config)
 set_target_properties(tensorhap_daemon_config PROPERTIES EXPORT_NAME daemon_config)
 target_include_directories(tensorhap_daemon_config PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>)
-target_link_libraries(tensorhap_daemon_config PUBLIC tensorhap::rt_controller tensorhap::rig_sim
+target_link_libraries(tensorhap_daemon_config PUBLIC tensorhap::rt_controller tensorhap::rig_sim tensorhap::rig_can
                       PRIVATE tomlplusplus::tomlplusplus $<BUILD_INTERFACE:tensorhap_warnings>)
 
 # The daemon. Links offline's util layer only for SHA-256 (the bank staleness check); nothing else from offline/.
@@ -16,3 +16,17 @@ add_executable(tensorhapd tensorhapd/main.cc)
 target_link_libraries(tensorhapd PRIVATE tensorhap::daemon_config tensorhap::util CLI11::CLI11
                       $<BUILD_INTERFACE:tensorhap_warnings>)
 install(TARGETS tensorhapd RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+
+# tensorhap-rigsim: simulated CiA 402 amplifiers (drivers/rigsim) on a SocketCAN interface, configured from the same
+# rig file (tensorhapd's parser for the device and [rig.sim]; [rig.can] read in apps/rigsim). The config part is a
+# library so that tests can check it; the program needs the SocketCAN layer.
+add_library(tensorhap_rigsim_config rigsim/rigsim_config.cc)
+target_include_directories(tensorhap_rigsim_config PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>)
+target_link_libraries(tensorhap_rigsim_config PUBLIC tensorhap::daemon_config tensorhap::rigsim
+                      PRIVATE tomlplusplus::tomlplusplus $<BUILD_INTERFACE:tensorhap_warnings>)
+if(TARGET tensorhap_socketcan)
+  add_executable(tensorhap-rigsim rigsim/main.cc)
+  target_link_libraries(tensorhap-rigsim PRIVATE tensorhap_rigsim_config tensorhap::socketcan CLI11::CLI11
+                        $<BUILD_INTERFACE:tensorhap_warnings>)
+  install(TARGETS tensorhap-rigsim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+endif()

@@ -42,3 +42,40 @@ add_library(tensorhap::socketcan ALIAS tensorhap_socketcan)
 set_target_properties(tensorhap_socketcan PROPERTIES EXPORT_NAME socketcan)
 install(TARGETS tensorhap_socketcan EXPORT tensorhapTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+
+# rigsim: the simulated CiA 402 amplifiers on the far side of the bus (NMT slave, heartbeat, SDO server, PDOs,
+# the drive state machine, EMCY, fault injection) driving the sim rig's dynamics. Transport-agnostic: frames in
+# and out, time as an argument; apps/rigsim puts it on a SocketCAN interface. Reuses tensorhap::canopen's
+# constants and layouts so master and slave agree by construction.
+file(GLOB rigsim_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/rigsim/src/*.cc)
+add_library(tensorhap_rigsim ${rigsim_srcs})
+target_include_directories(tensorhap_rigsim PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/rigsim/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(tensorhap_rigsim PUBLIC tensorhap::canopen tensorhap::rig_sim
+                      PRIVATE $<BUILD_INTERFACE:tensorhap_warnings>)
+add_library(tensorhap::rigsim ALIAS tensorhap_rigsim)
+set_target_properties(tensorhap_rigsim PROPERTIES EXPORT_NAME rigsim)
+install(TARGETS tensorhap_rigsim EXPORT tensorhapTargets
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+
+# can: the CANopen master for CiA 402 torque amplifiers (start-up with read-back, cyclic PDO/SYNC, heartbeats,
+# EMCY, latched faults; pure, time as an argument), the transport interface with an in-memory bus, and the `can`
+# rig on top (rt's Rig interface). The SocketCAN transport is built where the SocketCAN layer is.
+add_library(tensorhap_can_master ${CMAKE_CURRENT_SOURCE_DIR}/can/src/master.cc ${CMAKE_CURRENT_SOURCE_DIR}/can/src/memory_bus.cc)
+target_include_directories(tensorhap_can_master PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/can/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(tensorhap_can_master PUBLIC tensorhap::canopen PRIVATE $<BUILD_INTERFACE:tensorhap_warnings>)
+add_library(tensorhap::can_master ALIAS tensorhap_can_master)
+set_target_properties(tensorhap_can_master PROPERTIES EXPORT_NAME can_master)
+
+set(rig_can_srcs ${CMAKE_CURRENT_SOURCE_DIR}/can/src/can_rig.cc)
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/can/src/socketcan_transport.cc)
+  list(APPEND rig_can_srcs ${CMAKE_CURRENT_SOURCE_DIR}/can/src/socketcan_transport.cc)
+endif()
+add_library(tensorhap_rig_can ${rig_can_srcs})
+target_link_libraries(tensorhap_rig_can PUBLIC tensorhap::can_master tensorhap::rt_device
+                      PRIVATE tensorhap::socketcan $<BUILD_INTERFACE:tensorhap_warnings>)
+add_library(tensorhap::rig_can ALIAS tensorhap_rig_can)
+set_target_properties(tensorhap_rig_can PROPERTIES EXPORT_NAME rig_can)
+install(TARGETS tensorhap_can_master tensorhap_rig_can EXPORT tensorhapTargets
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})

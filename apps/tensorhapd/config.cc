@@ -417,6 +417,135 @@ void parse_contact(Ctx& c, const toml::table& root, rt::ContactConfig* k) {
 }
 
 // ---- [rig], [rig.sim], [[rig.sim.hand]], rig.sim.enable
+// [rig.can]: the bus, the drives (one per joint; gear ratio and direction are the device's transmission), the
+// heartbeats, the drives' own reactions. Times in ms in the file.
+void parse_rig_can(Ctx& c, const toml::table& t, const RigConfig& rig, can::CanRigConfig* out) {
+  const std::string n = "rig.can";
+  reject_unknown(c, t, n,
+                 {"interface",
+                  "master_node_id",
+                  "node_ids",
+                  "counts_per_motor_rev",
+                  "offset_rad",
+                  "rated_torque_mNm",
+                  "max_torque_per_mille",
+                  "master_heartbeat_period_ms",
+                  "master_heartbeat_timeout_ms",
+                  "drive_heartbeat_period_ms",
+                  "drive_heartbeat_timeout_ms",
+                  "pdo_timeout_cycles",
+                  "abort_connection_option",
+                  "quick_stop_option",
+                  "fault_reaction_option",
+                  "velocity_pdo",
+                  "torque_actual_pdo",
+                  "deadman_drive",
+                  "deadman_statusword_bit",
+                  "sdo_timeout_ms",
+                  "boot_timeout_ms",
+                  "start_timeout_ms",
+                  "enable_timeout_ms",
+                  "bus_off_recovery",
+                  "bitrate",
+                  "send_busy_fault_streak",
+                  "max_frames_per_read",
+                  "velocity_filter_hz"});
+  can::CanRigConfig& cc = *out;
+  can::MasterConfig& m = cc.master;
+  if (const toml::node* v = t.get("interface")) {
+    cc.interface = string(c, *v, n + ".interface");
+    c.given(n + ".interface", *v);
+  }
+  opt_int(c, t, n, "master_node_id", &m.master_node_id);
+  const toml::node* ids = t.get("node_ids");
+  if (!ids)
+    c.fail(t, n + ".node_ids", "missing (expected the drives' CANopen node ids, one per joint, e.g. [1, 2, 3])");
+  const toml::array* ida = ids->as_array();
+  if (!ida || ida->size() != static_cast<std::size_t>(rt::kJoints))
+    c.fail(*ids, n + ".node_ids", "expected an array of " + std::to_string(rt::kJoints) + " node ids (one per joint)");
+  c.given(n + ".node_ids", *ids);
+  const Vec3 cpr = [&] {
+    Vec3 v = Vec3::Constant(-1);
+    opt(c, t, n, "counts_per_motor_rev", &v);
+    if (!t.get("counts_per_motor_rev"))
+      c.fail(t, n + ".counts_per_motor_rev", "missing (encoder counts per motor revolution, per joint)");
+    return v;
+  }();
+  Vec3 offset = Vec3::Zero(), rated = Vec3::Constant(-1), maxpm = Vec3::Constant(1000);
+  opt(c, t, n, "offset_rad", &offset);
+  opt(c, t, n, "rated_torque_mNm", &rated);
+  if (!t.get("rated_torque_mNm")) c.fail(t, n + ".rated_torque_mNm", "missing (the drives' 0x6076, per joint)");
+  opt(c, t, n, "max_torque_per_mille", &maxpm);
+  m.drives.clear();
+  for (int j = 0; j < rt::kJoints; ++j) {
+    const std::string idx = "[" + std::to_string(j) + "]";
+    can::DriveConfig d;
+    d.node_id =
+        static_cast<std::uint8_t>(integer(c, *ida->get(static_cast<std::size_t>(j)), n + ".node_ids" + idx, 1, 127));
+    d.scaling.counts_per_motor_rev = cpr(j);
+    d.scaling.gear_ratio = rig.device.transmission.gear_ratio(j);
+    d.scaling.direction = rig.device.transmission.direction(j) < 0 ? -1 : 1;
+    d.scaling.offset_rad = offset(j);
+    d.scaling.rated_torque_Nm = rated(j) / 1000.0;
+    if (maxpm(j) != std::floor(maxpm(j)))
+      c.fail(*t.get("max_torque_per_mille"), n + ".max_torque_per_mille" + idx, "must be whole per mille");
+    d.scaling.max_torque_per_mille = static_cast<std::int32_t>(maxpm(j));
+    m.drives.push_back(d);
+    c.rename[n + ".drives[" + std::to_string(j) + "].node_id"] = n + ".node_ids" + idx;
+    c.given(n + ".node_ids" + idx, *ids);
+  }
+  auto ms = [&](const char* key, std::int64_t* us) {
+    std::int64_t v = *us / 1000;
+    opt_int(c, t, n, key, &v);
+    *us = v * 1000;
+  };
+  ms("master_heartbeat_period_ms", &m.master_heartbeat_period_us);
+  ms("master_heartbeat_timeout_ms", &m.master_heartbeat_timeout_us);
+  ms("drive_heartbeat_period_ms", &m.drive_heartbeat_period_us);
+  ms("drive_heartbeat_timeout_ms", &m.drive_heartbeat_timeout_us);
+  ms("sdo_timeout_ms", &m.sdo_timeout_us);
+  ms("boot_timeout_ms", &m.boot_timeout_us);
+  ms("start_timeout_ms", &m.start_timeout_us);
+  ms("enable_timeout_ms", &m.enable_timeout_us);
+  for (const char* k : {"master_heartbeat_period", "master_heartbeat_timeout", "drive_heartbeat_period",
+                        "drive_heartbeat_timeout", "sdo_timeout", "boot_timeout", "start_timeout", "enable_timeout"})
+    c.rename[n + "." + k + "_us"] = n + "." + k + "_ms";
+  opt_int(c, t, n, "pdo_timeout_cycles", &m.pdo_timeout_cycles);
+  opt_int(c, t, n, "abort_connection_option", &m.abort_connection_option);
+  opt_int(c, t, n, "quick_stop_option", &m.quick_stop_option);
+  opt_int(c, t, n, "fault_reaction_option", &m.fault_reaction_option);
+  opt(c, t, n, "velocity_pdo", &m.velocity_pdo);
+  opt(c, t, n, "torque_actual_pdo", &m.torque_actual_mapped);
+  c.rename[n + ".torque_actual_mapped"] = n + ".torque_actual_pdo";
+  opt_int(c, t, n, "deadman_drive", &m.deadman_drive);
+  opt_int(c, t, n, "deadman_statusword_bit", &m.deadman_statusword_bit);
+  if (const toml::node* v = t.get("bus_off_recovery")) {
+    m.bus_off_recovery = choice(c, *v, n + ".bus_off_recovery", {"latch", "restart"}) == 0
+                             ? can::BusOffRecovery::kLatch
+                             : can::BusOffRecovery::kRestart;
+    c.given(n + ".bus_off_recovery", *v);
+  }
+  opt_int(c, t, n, "bitrate", &m.bitrate);
+  opt_int(c, t, n, "send_busy_fault_streak", &cc.send_busy_fault_streak);
+  opt_int(c, t, n, "max_frames_per_read", &cc.max_frames_per_read);
+  opt(c, t, n, "velocity_filter_hz", &cc.velocity_filter_hz);
+  // One SYNC per tick.
+  const double period_us = 1e6 / rig.realtime.rate_hz;
+  if (std::fabs(period_us - std::round(period_us)) > 1e-6) {
+    const auto l = c.line_of.find("realtime.rate_hz");
+    throw ConfigError(c.at(l != c.line_of.end() ? l->second : Ctx::line(t)) +
+                      ": realtime.rate_hz: the loop period 1e6 / rate_hz = " + std::to_string(period_us) +
+                      " us is not a whole number of us (with rig.kind = \"can\" the SYNC period is the loop period)");
+  }
+  m.sync_period_us = static_cast<std::int64_t>(std::llround(period_us));
+  c.rename[n + ".sync_period_us"] = "realtime.rate_hz";
+  try {
+    cc.validate();
+  } catch (const std::invalid_argument& e) {
+    c.rethrow(e, Ctx::line(t));
+  }
+}
+
 void parse_rig(Ctx& c, const toml::table& root, const rt::Device& device, RigConfig* cfg) {
   cfg->sim = drivers::default_sim_config(device.kind());
   c.rename.insert({{"sim.q0", "rig.sim.q0_rad"}, {"sim.qd0", "rig.sim.qd0_rad_s"}});
@@ -428,13 +557,15 @@ void parse_rig(Ctx& c, const toml::table& root, const rt::Device& device, RigCon
   if (!t) {
     cfg->rig_kind = "sim";
   } else {
-    reject_unknown(c, *t, "rig", {"kind", "sim"});
+    reject_unknown(c, *t, "rig", {"kind", "sim", "can"});
     if (const toml::node* k = t->get("kind")) {
-      cfg->rig_kind = string(c, *k, "rig.kind");
-      if (cfg->rig_kind != "sim")
-        c.fail(*k, "rig.kind",
-               "\"" + cfg->rig_kind + "\" is not supported yet (expected \"sim\", the only rig so far)");
+      cfg->rig_kind = choice(c, *k, "rig.kind", {"sim", "can"}) == 0 ? "sim" : "can";
+      c.given("rig.kind", *k);
     }
+    const toml::table* ct = opt_table(c, *t, "rig", "can");
+    if (cfg->rig_kind == "can" && !ct)
+      c.fail(*t, "rig.can", "rig.kind = \"can\" needs a [rig.can] table (interface, node_ids, ...: docs/config.md)");
+    if (cfg->rig_kind == "can") parse_rig_can(c, *ct, *cfg, &cfg->can);
   }
   const toml::table* s = t ? opt_table(c, *t, "rig", "sim") : nullptr;
   if (s) {

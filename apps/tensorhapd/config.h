@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "tensorhap/can/can_rig.h"
 #include "tensorhap/drivers/sim_rig.h"
 #include "tensorhap/rt/contact.h"
 #include "tensorhap/rt/controller.h"
@@ -39,9 +40,11 @@ struct RigConfig {
   rt::ContactConfig contact;  ///< [contact] law, mu, max_points, max_iterations, regularization, tip_points
   rt::Mat3 R_scene_device = rt::Mat3::Identity();  ///< [mount] rotation (3x3 rows) or rotation_deg about z
   rt::Vec3 t_scene_device_m = rt::Vec3::Zero();    ///< [mount] translation_m
-  std::string rig_kind = "sim";                    ///< [rig] kind = "sim" (issue 4 adds "can")
-  drivers::SimRigConfig sim;                       ///< [rig.sim], [[rig.sim.hand]], rig.sim.enable
-  rt::TelemetryConfig telemetry;                   ///< [telemetry] name, capacity
+  std::string rig_kind = "sim";                    ///< [rig] kind = "sim" | "can"
+  /// [rig.sim], [[rig.sim.hand]], rig.sim.enable: the in-process rig, and what tensorhap-rigsim simulates on a bus.
+  drivers::SimRigConfig sim;
+  can::CanRigConfig can;          ///< [rig.can] (kind = "can"): the CANopen bus and its drives
+  rt::TelemetryConfig telemetry;  ///< [telemetry] name, capacity
 };
 
 struct SceneTools {

@@ -190,18 +190,24 @@ int run(int argc, char** argv) {
   }
   const rt::ContactSolver solver(model, cfg.contact, specs);
   const std::unique_ptr<rt::Device> device = rt::make_device(cfg.device);
-  if (cfg.rig_kind != "sim") throw std::runtime_error(config_path.string() + ": rig.kind '" + cfg.rig_kind + "'");
-  drivers::SimRig rig(*device, cfg.sim);
+  std::unique_ptr<rt::Rig> rig_owner;
+  if (cfg.rig_kind == "can") {
+    for (const std::string& w : cfg.can.master.warnings()) std::printf("tensorhapd: warning: %s\n", w.c_str());
+    if (!check_only) rig_owner = std::make_unique<can::CanRig>(cfg.can, can::make_socketcan_transport(cfg.can));
+  } else {
+    rig_owner = std::make_unique<drivers::SimRig>(*device, cfg.sim);
+  }
+  if (check_only) {
+    std::printf("tensorhapd: config, scene tools and bank are valid (rig %s)\n", cfg.rig_kind.c_str());
+    return 0;
+  }
+  rt::Rig& rig = *rig_owner;
   const rt::Controller controller(*device, rig, solver, cc, &monotonic_ns);
   auto state = std::make_unique<rt::ControllerState>(model, cfg.safety);
   std::printf("tensorhapd: %s (%zu stored nodes, %zu candidates, %s), %zu tool(s), device %s, rig %s, %.0f Hz\n",
               bank_path.c_str(), model.num_stored(), bank.candidates().size(),
               bank.precision() == bank::Precision::kFloat32 ? "float32" : "float64", specs.size(), device->name(),
               rig.name(), cfg.realtime.rate_hz);
-  if (check_only) {
-    std::printf("tensorhapd: config, scene tools and bank are valid\n");
-    return 0;
-  }
   fs::create_directories(out_dir);
   rt::TelemetryWriter<rt::TickSample> telemetry(cfg.telemetry);
   rt::PeriodicLoop loop(cfg.realtime);
@@ -280,6 +286,8 @@ int run(int argc, char** argv) {
                 state->safety.faults() ? " (first: " : "", state->safety.faults() ? ff.reason : "",
                 state->safety.faults() ? (", tick " + std::to_string(ff.tick) + ")").c_str() : "");
   text << line;
+  const std::string rig_report = rig.report();
+  if (!rig_report.empty()) text << "  rig " << rig.name() << ": " << rig_report << "\n";
   std::snprintf(line, sizeof line, "  trace: %s (%llu rows, %llu missed)\n", (out_dir / "trace.csv").c_str(),
                 static_cast<unsigned long long>(traced), static_cast<unsigned long long>(reader.missed()));
   text << line;
@@ -303,7 +311,8 @@ int run(int argc, char** argv) {
   }
   js << ",\n  \"peak_points\": " << state->peak_points << ", \"cap_ticks\": " << state->cap_ticks
      << ", \"peak_force_N\": " << state->peak_force_N << ",\n  \"faults\": \"" << fault_names(state->safety.faults())
-     << "\", \"trace\": \"" << (out_dir / "trace.csv").string() << "\", \"trace_rows\": " << traced << "\n}\n";
+     << "\", \"rig\": \"" << rig_report << "\", \"trace\": \"" << (out_dir / "trace.csv").string()
+     << "\", \"trace_rows\": " << traced << "\n}\n";
   js.close();
   fs::rename(out_dir / "summary.json.tmp", out_dir / "summary.json");
   std::printf("  summary: %s\n", (out_dir / "summary.json").c_str());

@@ -13,3 +13,14 @@ target_link_libraries(hil_socketcan_test PRIVATE tensorhap::socketcan tensorhap_
                       GTest::gtest_main $<BUILD_INTERFACE:tensorhap_warnings>)
 add_test(NAME hil_socketcan_test COMMAND ${uml_run} --timeout 120 -- $<TARGET_FILE:hil_socketcan_test>)
 set_tests_properties(hil_socketcan_test PROPERTIES LABELS "hil" SKIP_RETURN_CODE 77 TIMEOUT 150 RUN_SERIAL TRUE)
+
+# The whole loop over CAN: tensorhapd (config/rigs/vcan.toml) against tensorhap-rigsim on vcan0, judged from a
+# candump recording (can_loop_guest.sh lists the scenarios).
+foreach(scenario startup heartbeat-stop kill-master bus-off garbage)
+  add_test(NAME hil_can_${scenario} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/can_loop_test.sh ${PROJECT_BINARY_DIR}
+                                            ${PROJECT_SOURCE_DIR} ${scenario})
+  # Alone: each guest runs three busy processes on its one CPU, and anything else running on a shared 2-CPU machine
+  # (another guest, the builder's tests) starves them into heartbeat timeouts.
+  set_tests_properties(hil_can_${scenario} PROPERTIES LABELS "hil" SKIP_RETURN_CODE 77 TIMEOUT 200
+                       RUN_SERIAL TRUE)
+endforeach()

@@ -295,8 +295,9 @@ TEST(RigConfigErrors, ExactMessages) {
   EXPECT_EQ(rig_error("\n[safety]\nmax_forse_N = 8\n"),
             f + ":3: safety.max_forse_N: unknown key (expected one of: max_force_N, max_motor_torque_Nm, "
                 "max_torque_rate_Nm_per_s, passivity, rig_timeout_ticks, workspace_max_m, workspace_min_m)");
+  EXPECT_EQ(rig_error("[rig]\nkind = \"usb\"\n"), f + ":2: rig.kind: got \"usb\" (expected \"sim\" or \"can\")");
   EXPECT_EQ(rig_error("[rig]\nkind = \"can\"\n"),
-            f + ":2: rig.kind: \"can\" is not supported yet (expected \"sim\", the only rig so far)");
+            f + ":1: rig.can: rig.kind = \"can\" needs a [rig.can] table (interface, node_ids, ...: docs/config.md)");
   EXPECT_EQ(rig_error("[device.limits]\nq_min_rad = [-1, -1, -1]\nq_max_rad = [1, -2, 1]\n"),
             f + ":3: device.limits.q_max_rad[1] must be > device.limits.q_min_rad[1] (-1), got -2");
   EXPECT_EQ(rig_error("[rig.sim]\nq0_rad = [0, nan, 0]\n"),
@@ -373,6 +374,66 @@ TEST(RigConfigErrors, EverySectionNamesFileLineAndKey) {
   expect_at(rig_error("name = \"x\"\n[safty]\nmax_force_N = 8\n"), kRig, 2, "safty: unknown key (expected one of:");
   expect_at(rig_error("name = 3\n"), kRig, 1, "name: got an integer (expected a string)");
   expect_at(rig_error("[safety]\nmax_force_N = \n"), kRig, 2, "");  // a TOML syntax error keeps its line
+}
+
+// ---- [rig.can] ----------------------------------------------------------------------------------------------------
+
+const std::string kCanRig =
+    "[realtime]\nrate_hz = 1000.0\n"
+    "[device.transmission]\ngear_ratio = [13.3, 11.2, 11.2]\ndirection = [1.0, -1.0, 1.0]\n"
+    "[rig]\nkind = \"can\"\n"
+    "[rig.can]\n"
+    "interface = \"vcan0\"\n"
+    "node_ids = [1, 2, 3]\n"
+    "counts_per_motor_rev = [4000, 4000, 2048]\n"
+    "offset_rad = [0.0, 0.1, -0.2]\n"
+    "rated_torque_mNm = [125, 125, 150]\n";  // [rig.can] is line 8, this line 13
+
+TEST(RigConfig, CanRigTakesTheDriveScalingFromTheDeviceTransmission) {
+  const RigConfig c = parse_rig_config(kCanRig +
+                                           "bitrate = 0\nbus_off_recovery = \"restart\"\n"
+                                           "drive_heartbeat_timeout_ms = 25\ndeadman_drive = 0\n",
+                                       kRig);
+  EXPECT_EQ(c.rig_kind, "can");
+  const can::CanRigConfig& k = c.can;
+  EXPECT_EQ(k.interface, "vcan0");
+  ASSERT_EQ(k.master.drives.size(), 3u);
+  EXPECT_EQ(k.master.drives[1].node_id, 2);
+  EXPECT_EQ(k.master.drives[2].scaling.counts_per_motor_rev, 2048);
+  EXPECT_EQ(k.master.drives[0].scaling.gear_ratio, 13.3);
+  EXPECT_EQ(k.master.drives[1].scaling.direction, -1);
+  EXPECT_EQ(k.master.drives[1].scaling.offset_rad, 0.1);
+  EXPECT_EQ(k.master.drives[2].scaling.rated_torque_Nm, 0.150);
+  EXPECT_EQ(k.master.sync_period_us, 1000);
+  EXPECT_EQ(k.master.drive_heartbeat_timeout_us, 25000);
+  EXPECT_EQ(k.master.bus_off_recovery, can::BusOffRecovery::kRestart);
+  EXPECT_EQ(k.master.deadman_drive, 0);
+  EXPECT_EQ(k.master.bitrate, 0);
+}
+
+TEST(RigConfigErrors, CanRigMessagesNameTheKeyTheFileUses) {
+  const std::string f = kRig.string();
+  EXPECT_EQ(rig_error(kCanRig + "node_ids_x = 1\n"),
+            f + ":14: rig.can.node_ids_x: unknown key (expected one of: abort_connection_option, bitrate, "
+                "boot_timeout_ms, bus_off_recovery, counts_per_motor_rev, deadman_drive, deadman_statusword_bit, "
+                "drive_heartbeat_period_ms, drive_heartbeat_timeout_ms, enable_timeout_ms, fault_reaction_option, "
+                "interface, master_heartbeat_period_ms, master_heartbeat_timeout_ms, master_node_id, "
+                "max_frames_per_read, max_torque_per_mille, node_ids, offset_rad, pdo_timeout_cycles, "
+                "quick_stop_option, rated_torque_mNm, sdo_timeout_ms, send_busy_fault_streak, start_timeout_ms, "
+                "torque_actual_pdo, velocity_filter_hz, velocity_pdo)");
+  // The master's own validation, mapped back to the file's keys and lines.
+  EXPECT_EQ(rig_error(kCanRig + "drive_heartbeat_timeout_ms = 5\n"),
+            f + ":14: rig.can.drive_heartbeat_timeout_ms: must exceed rig.can.drive_heartbeat_period_ms");
+  expect_at(rig_error(kCanRig + "master_node_id = 2\n"), kRig, 10,
+            "rig.can.node_ids[1]: is the master's own node id 2");
+  expect_at(rig_error(kCanRig + "quick_stop_option = 4\n"), kRig, 14, "rig.can.quick_stop_option: 0x605A");
+  expect_at(rig_error(kCanRig + "bus_off_recovery = \"retry\"\n"), kRig, 14,
+            "rig.can.bus_off_recovery: got \"retry\" (expected \"latch\" or \"restart\")");
+  expect_at(rig_error("[realtime]\nrate_hz = 3000.0\n" + kCanRig.substr(kCanRig.find("[device"))), kRig, 2,
+            "is not a whole number of us");
+  // 4 kHz over a 1 Mbit/s bus with three drives does not fit.
+  expect_at(rig_error("[realtime]\nrate_hz = 4000.0\n" + kCanRig.substr(kCanRig.find("[device"))), kRig, 8,
+            "bits per 250 us period");
 }
 
 TEST(RigConfigErrors, AMissingFileIsNamed) {

@@ -212,7 +212,8 @@ TEST(PeriodicLoop, LongStallSkipsDeadlines) {
   EXPECT_EQ(task->n, 20u);
   EXPECT_GE(loop.stats().counters.skipped_deadlines, 2u);
   EXPECT_GE(task->infos[6].deadline_ns - task->infos[5].deadline_ns, 3 * cfg.period_ns());
-  expect_periodic(*task, loop.stats().counters.first_deadline_ns, cfg.period_ns(), loop.stats().counters.skipped_deadlines);
+  expect_periodic(*task, loop.stats().counters.first_deadline_ns, cfg.period_ns(),
+                  loop.stats().counters.skipped_deadlines);
 }
 
 TEST(PeriodicLoop, StopFlagEndsTheLoopAndCountersAreReadableWhileRunning) {

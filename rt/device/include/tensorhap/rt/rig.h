@@ -4,6 +4,7 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <string>
 
 namespace tensorhap::rt {
 
@@ -42,6 +43,9 @@ class Rig {
   virtual bool write(std::int64_t t_ns, const RigCommand& cmd) noexcept = 0;
   virtual void stop() noexcept = 0;
   virtual const char* name() const noexcept = 0;
+  /// Non-RT, after stop(): one line on what the rig saw (link counters, its own faults), for the session summary.
+  /// Empty when there is nothing to say. No quotes or backslashes (it goes into JSON as it is).
+  virtual std::string report() const { return {}; }
 };
 
 }  // namespace tensorhap::rt
