@@ -118,6 +118,9 @@ case "$scenario" in
     echo "vcan0 carried $sent frames while cangen ran; candump recorded $n of the random ones"
     [ "$sent" -ge 10000 ] || { echo "FAILED: only $sent frames on the bus while cangen ran (10000 expected)"; fail=1; }
     grep -q '"faults": "none"' session/summary.json || { echo "FAILED: the random frames caused a fault"; fail=1; }
+    bad=$(sed -n 's/.*malformed \([0-9]*\).*/\1/p' session/summary.json)
+    echo "tensorhapd counted ${bad:-no} malformed frames (the simulator's garbage on node 2's ids)"
+    [ "${bad:-0}" -gt 0 ] || { echo "FAILED: the malformed frames were not counted"; fail=1; }
     [ $status = 0 ] || { echo "FAILED: tensorhapd exit $status"; fail=1; } ;;
 esac
 exit $fail
