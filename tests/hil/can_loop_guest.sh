@@ -36,14 +36,15 @@ sleep 0.2
 rate=${TH_HIL_RATE:-100}
 duration=3
 faults=""
-# Heartbeat timeouts with room for the guest's scheduling (its one CPU runs the daemon, the simulator and candump):
-# the drives watch the master for 250 ms, the master the drives for 100 ms.
-master_timeout=250 drive_timeout=100
+# Heartbeat and PDO timeouts with room for the guest's scheduling (its one CPU runs the daemon, the simulator and
+# candump, and the host may be busy too): the drives watch the master for 400 ms, the master the drives for 200 ms
+# and their TPDOs for 10 SYNC periods. The scenarios measure the reactions from these timeouts.
+master_timeout=400 drive_timeout=200
 # And the guest's timing is not the rig PC's: an overrun streak there is the guest's, not a finding (the loop's
 # overrun fault is tested on the host), so it only faults after 100 in a row here. Memory is not locked: the guest
 # kernel does not preempt a long mlockall, which stalls every process in it (the drives too) for ~0.1 s.
 sed -e "s/^rate_hz = .*/rate_hz = $rate.0/" -e "s/^overrun_fault_streak = .*/overrun_fault_streak = 100/" \
-    -e "s/^lock_memory = .*/lock_memory = false/" -e "s/^\\[rig.can\\]/[rig.can]\\npdo_timeout_cycles = 5/" \
+    -e "s/^lock_memory = .*/lock_memory = false/" -e "s/^\\[rig.can\\]/[rig.can]\\npdo_timeout_cycles = 10/" \
     -e "s/^master_heartbeat_timeout_ms = [0-9]*/master_heartbeat_timeout_ms = $master_timeout/" \
     -e "s/^drive_heartbeat_timeout_ms = [0-9]*/drive_heartbeat_timeout_ms = $drive_timeout/" "$cfg" > hil.toml
 case "$scenario" in
@@ -54,7 +55,7 @@ case "$scenario" in
     sed -i 's/^bus_off_recovery = .*/bus_off_recovery = "restart"/' hil.toml
     duration=4 ;;
 esac
-for k in "rate_hz = $rate.0" "overrun_fault_streak = 100" "lock_memory = false" "pdo_timeout_cycles = 5" "master_heartbeat_timeout_ms = $master_timeout" "drive_heartbeat_timeout_ms = $drive_timeout"; do
+for k in "rate_hz = $rate.0" "overrun_fault_streak = 100" "lock_memory = false" "pdo_timeout_cycles = 10" "master_heartbeat_timeout_ms = $master_timeout" "drive_heartbeat_timeout_ms = $drive_timeout"; do
   grep -q "^$k" hil.toml || { echo "could not set $k in hil.toml"; exit 1; }
 done
 extra_cfg=$work/hil.toml
@@ -109,7 +110,7 @@ case "$scenario" in
   heartbeat-stop)
     run_check heartbeat-stop --nodes 1,2,3 --node 2 --timeout-ms $drive_timeout --max-syncs 3 ;;
   kill-master)
-    run_check master-silent --nodes 1,2,3 --consumer-ms $master_timeout --margin-ms 30 ;;
+    run_check master-silent --nodes 1,2,3 --consumer-ms $master_timeout --margin-ms 80 ;;
   bus-off)
     run_check bus-off --nodes 1,2,3 --at-ms 1000 --max-syncs 3 --recovered ;;
   garbage)

@@ -165,17 +165,20 @@ def heartbeat_stop(frames, nodes, node, timeout_ms, max_syncs):
 
 
 def master_silent(frames, nodes, consumer_ms, margin_ms, master_id):
-    mine = [f for f in frames if f.id in (SYNC, 0x700 + master_id) or (f.id & 0x780 == 0x200)]
-    if not check(bool(mine), "frames from the master recorded"):
+    # The drives' consumer time runs from the master's last heartbeat: the loss must be reported after it has
+    # passed (not early) and within the margin (the guest's scheduling) after that.
+    hb = [f for f in frames if f.id == 0x700 + master_id]
+    if not check(bool(hb), "heartbeats from the master recorded"):
         return
-    t_last = max(f.t for f in mine)
+    t_last = hb[-1].t
     for node in nodes:
         em = next((f for f in frames if f.t > t_last and f.id == 0x080 + node and len(f.data) == 8 and
                    u16(f.data, 0) == 0x8130), None)
         dt = (em.t - t_last) * 1e3 if em else None
-        check(em is not None and dt <= consumer_ms + margin_ms,
-              f"node {node}: heartbeat-loss EMCY 0x8130 {dt:.0f} ms after the master fell silent "
-              f"(consumer time {consumer_ms} ms)" if em else f"node {node}: no EMCY 0x8130 after the master fell silent")
+        check(em is not None and consumer_ms <= dt <= consumer_ms + margin_ms,
+              f"node {node}: heartbeat-loss EMCY 0x8130 {dt:.0f} ms after the master's last heartbeat "
+              f"(consumer time {consumer_ms:g} ms, allowed up to {consumer_ms + margin_ms:g})" if em else
+              f"node {node}: no EMCY 0x8130 after the master fell silent")
 
 
 def bus_off(frames, nodes, at_ms, max_syncs, recovered):
