@@ -1,5 +1,6 @@
 #include "tensorhap/rigsim/drive_node.h"
 
+#include <algorithm>
 #include <bit>
 #include <cstring>
 #include <limits>
@@ -33,7 +34,10 @@ const DriveNodeConfig& validated(const DriveNodeConfig& c) {
   return c;
 }
 
+// The little-endian integer in the first n bytes (at most 8 are read: a longer value, a string, has no integer
+// meaning, and shifting by 64 or more bits would be undefined).
 std::int64_t as_int(const std::uint8_t* p, std::size_t n, bool is_signed) noexcept {
+  n = std::min<std::size_t>(n, 8);
   std::uint64_t u = 0;
   for (std::size_t i = 0; i < n; ++i) u |= static_cast<std::uint64_t>(p[i]) << (8 * i);
   if (is_signed && n < 8 && (u >> (8 * n - 1)) != 0) u |= ~std::uint64_t{0} << (8 * n);
