@@ -152,7 +152,7 @@ int main(int argc, char** argv) {
   std::optional<Log> log;
   try {
     config = rigsim_app::load_rigsim_config(config_path);
-    if (interface.empty()) interface = config.can.interface;
+    if (interface.empty()) interface = config.rig.can.interface;
     std::vector<rigsim::FaultEvent> faults;
     for (std::size_t i = 0; i < fault_lines.size(); ++i)
       faults.push_back(rigsim::parse_fault_line(fault_lines[i], "--fault #" + std::to_string(i + 1)));
@@ -161,7 +161,7 @@ int main(int argc, char** argv) {
     device = rt::make_device(config.rig.device);
     const std::vector<std::uint8_t> only =
         nodes_text.empty() ? std::vector<std::uint8_t>{} : rigsim_app::parse_node_list(nodes_text);
-    rigsim::RigSimulationConfig rc = rigsim_app::simulation_config(config, *device, only);
+    rigsim::RigSimulationConfig rc = rigsim_app::simulation_config(config, only);
     rc.faults = faults;
     sim = std::make_unique<rigsim::RigSimulation>(*device, config.rig.sim, std::move(rc));
     log.emplace(log_path);

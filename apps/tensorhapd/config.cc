@@ -486,6 +486,9 @@ void parse_rig_can(Ctx& c, const toml::table& t, const RigConfig& rig, can::CanR
     d.scaling.gear_ratio = rig.device.transmission.gear_ratio(j);
     d.scaling.direction = rig.device.transmission.direction(j) < 0 ? -1 : 1;
     d.scaling.offset_rad = offset(j);
+    if (!(rated(j) >= 1 && rated(j) <= 4294967295.0 && rated(j) == std::floor(rated(j))))
+      c.fail(*t.get("rated_torque_mNm"), n + ".rated_torque_mNm" + idx,
+             "got " + std::to_string(rated(j)) + " (expected a whole number of mN m >= 1: 0x6076 is a u32)");
     d.scaling.rated_torque_Nm = rated(j) / 1000.0;
     if (maxpm(j) != std::floor(maxpm(j)))
       c.fail(*t.get("max_torque_per_mille"), n + ".max_torque_per_mille" + idx, "must be whole per mille");

@@ -2,7 +2,7 @@
 # Runs inside the user-mode Linux guest (tests/hil/uml_run.sh), on vcan0: tensorhap-rigsim as the three drives,
 # tensorhapd over CAN on config/rigs/vcan.toml, candump recording the bus; then candump_check.py judges the
 # recording. One scenario per call:
-#   can_loop_guest.sh SCENARIO BUILD_DIR SOURCE_DIR BANK OUT_DIR   (OUT_DIR: the recording and the logs, kept)
+#   can_loop_guest.sh SCENARIO BUILD_DIR SOURCE_DIR BANK OUT_DIR RATE_HZ   (OUT_DIR: the recording and logs, kept)
 #   startup          start-up sequence and cyclic exchange at the loop rate, a clean run (no faults)
 #   heartbeat-stop   node 2 stops its heartbeat: every drive quick-stopped within 3 SYNC periods of the timeout
 #   kill-master      tensorhapd gets SIGKILL: every drive reports the loss (EMCY 0x8130) within its consumer time
@@ -11,7 +11,7 @@
 #   garbage          10000 random frames (cangen) on ids no node uses, during the run: ignored, no fault, no crash
 # Output: the programs' logs and the checker's lines; exit status 0 when every check passed.
 set -u
-scenario=$1 build=$2 src=$3 bank=$4 work=$5
+scenario=$1 build=$2 src=$3 bank=$4 work=$5 rate=$6
 rm -rf "$work"
 mkdir -p "$work"
 cd "$work" || exit 1
@@ -31,9 +31,9 @@ dump=$!
 sleep 0.2
 
 # The guest has one CPU and system calls cost tens of microseconds: 1 kHz with three drives (14 frames per ms, each
-# sent once and read by three sockets) saturates it, and sends start failing with ENOBUFS. The HIL tests check
-# function and the order of reactions, not latency (that is measured on the host), at TH_HIL_RATE (default 100 Hz).
-rate=${TH_HIL_RATE:-100}
+# sent once and read by three sockets) saturates it, and the simulator answers only a few SYNCs. The HIL tests check
+# function and the order of reactions, not latency (that is measured on the host), at RATE_HZ (can_loop_test.sh:
+# TH_HIL_RATE, default 100 Hz).
 duration=3
 faults=""
 # Heartbeat and PDO timeouts with room for the guest's scheduling (its one CPU runs the daemon, the simulator and

@@ -3,6 +3,7 @@
 # boots a user-mode Linux guest with vcan0 where tensorhap-rigsim plays the three drives, tensorhapd runs
 # config/rigs/vcan.toml, and candump's recording is checked (can_loop_guest.sh, candump_check.py).
 #   can_loop_test.sh BUILD_DIR SOURCE_DIR SCENARIO      (scenarios: see can_loop_guest.sh)
+#   TH_HIL_RATE=1000 ...                                the loop rate in the guest (default 100 Hz)
 # Exit 77 (skip) only where user-mode Linux cannot start.
 set -uo pipefail
 build=$(cd "$1" && pwd) src=$(cd "$2" && pwd) scenario=$3
@@ -15,6 +16,7 @@ out=$build/hil-artifacts/can-$scenario
 mkdir -p "$build/hil-artifacts"
 status=0
 "$src/tests/hil/uml_run.sh" --timeout 150 -- \
-  "$src/tests/hil/can_loop_guest.sh" "$scenario" "$build" "$src" "$work/liver.bank" "$out" < /dev/null || status=$?
+  "$src/tests/hil/can_loop_guest.sh" "$scenario" "$build" "$src" "$work/liver.bank" "$out" "${TH_HIL_RATE:-100}" \
+  < /dev/null || status=$?
 echo "artefacts: $out (bus.log: the candump recording)"
 exit $status

@@ -122,9 +122,7 @@ bool CanRig::write(std::int64_t t_ns, const rt::RigCommand& cmd) noexcept {
   const std::int64_t now = t_ns / 1000;
   const double tau[rt::kJoints] = {cmd.motor_torque(0), cmd.motor_torque(1), cmd.motor_torque(2)};
   master_.cycle(now, tau, cmd.enable);
-  const std::size_t queued = master_.outbox().size();
   flush(now);
-  (void)queued;
   return !(master_.faults() & kSendBlocked) && master_.phase() == MasterPhase::kRunning;
 }
 

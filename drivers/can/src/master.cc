@@ -47,7 +47,8 @@ void MasterConfig::validate() const {
     if (!canopen::cob::valid_node_id(id)) bad(key + ".node_id", "must be 1..127, got " + std::to_string(id));
     if (id == master_node_id) bad(key + ".node_id", "is the master's own node id " + std::to_string(id));
     for (std::size_t j = 0; j < i; ++j)
-      if (drives[j].node_id == id) bad(key + ".node_id", "node " + std::to_string(id) + " is listed twice");
+      if (drives[j].node_id == id)
+        bad(key + ".node_id", "node ids must be distinct: node " + std::to_string(id) + " is listed twice");
     try {
       canopen::JointScaling check(drives[i].scaling);
       (void)check;
@@ -446,10 +447,7 @@ MasterPhase Master::poll_startup(std::int64_t now_us) {
         fail(std::string("a fault during the CiA 402 enable: ") + describe_faults(faults_, buf, sizeof buf));
         return phase_;
       }
-      bool all = true;
-      for (int i = 0; i < num_drives(); ++i)
-        all = all && drives_[static_cast<std::size_t>(i)].state == DriveState::kOperationEnabled;
-      if (all) {
+      if (all_enabled()) {
         phase_ = MasterPhase::kRunning;
       } else if (now_us > phase_deadline_us_) {
         std::string who;
@@ -598,12 +596,7 @@ void Master::cycle(std::int64_t now_us, std::span<const double> motor_torque_Nm,
   if (!running) return;
   ++counters_.cycles;
   try_recover(now_us);
-  if (phase_ == MasterPhase::kEnabling && faults_ == 0) {
-    bool all = true;
-    for (int i = 0; i < num_drives(); ++i)
-      all = all && drives_[static_cast<std::size_t>(i)].state == DriveState::kOperationEnabled;
-    if (all && counters_.recoveries > 0) phase_ = MasterPhase::kRunning;  // after a recovery (start-up: poll_startup)
-  }
+  if (phase_ == MasterPhase::kEnabling && faults_ == 0 && all_enabled()) phase_ = MasterPhase::kRunning;
   poll_heartbeats(now_us);
   for (int i = 0; i < num_drives(); ++i) {
     DriveStatus& d = drives_[static_cast<std::size_t>(i)];
@@ -663,6 +656,12 @@ void Master::report_send_refused(std::size_t n, std::uint32_t streak_limit, std:
   }
   counters_.send_refused += n;
   if (++refused_streak_ > streak_limit) latch(-1, kSendBlocked, now_us);
+}
+
+bool Master::all_enabled() const noexcept {
+  for (int i = 0; i < num_drives(); ++i)
+    if (drives_[static_cast<std::size_t>(i)].state != DriveState::kOperationEnabled) return false;
+  return true;
 }
 
 double Master::joint_angle(int i) const noexcept {

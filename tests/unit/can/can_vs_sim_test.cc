@@ -20,19 +20,6 @@ namespace {
 
 using canopen::CanFrame;
 
-class EndpointView : public Transport {
- public:
-  explicit EndpointView(MemoryBus::Endpoint* e) : e_(e) {}
-  TxResult send(const CanFrame& f) noexcept override { return e_->send(f); }
-  bool receive(CanFrame* out) noexcept override { return e_->receive(out); }
-  BusCondition bus() noexcept override { return e_->bus(); }
-  void wait(std::int64_t) override {}
-  const char* name() const noexcept override { return "view"; }
-
- private:
-  MemoryBus::Endpoint* e_;
-};
-
 constexpr std::int64_t kPeriodUs = 1000;
 const rt::Vec3 kKp(0.20, 0.20, 0.15);       // N m / rad at the motor
 const rt::Vec3 kKd(0.002, 0.002, 0.0015);   // N m s / rad
@@ -72,7 +59,7 @@ TEST(CanVsSim, TorqueCommandsMatchTheInProcessRigWithinQuantization) {
   }
   cfg.master.sync_period_us = kPeriodUs;
   cfg.master.bitrate = 0;
-  CanRig rig(cfg, std::make_unique<EndpointView>(master_ep));
+  CanRig rig(cfg, std::make_unique<TransportRef>(*master_ep));
   std::int64_t t_us = 1'000'000;
   auto pump = [&] {
     CanFrame f;
@@ -105,7 +92,7 @@ TEST(CanVsSim, TorqueCommandsMatchTheInProcessRigWithinQuantization) {
 
   const double rated = 0.1, max_pm = 1600;
   // One encoder count at the joint, and what it changes in the law's motor torque.
-  double max_dtau_allowed = 0, max_dtau = 0, max_dq = 0;
+  double max_dtau = 0, max_dq = 0;
   rt::Vec3 count;
   for (int j = 0; j < 3; ++j)
     count(j) = 2 * M_PI /
@@ -140,7 +127,6 @@ TEST(CanVsSim, TorqueCommandsMatchTheInProcessRigWithinQuantization) {
         max_dtau = std::max(max_dtau, std::fabs(tau_can(j) - tau_ref(j)) / bound(j));
         max_dq = std::max(max_dq, std::fabs(s.q(j) - ref_state.q(j)) / count(j));
       }
-      max_dtau_allowed = 1;
       ++compared;
     }
     ref_state = now;
@@ -150,7 +136,7 @@ TEST(CanVsSim, TorqueCommandsMatchTheInProcessRigWithinQuantization) {
   EXPECT_GT((drives.sim().q() - rt::Vec3(ref_cfg.q0)).norm(), 0.1);
   EXPECT_GT(compared, 1000);
   EXPECT_LE(max_dq, 3.0) << "positions apart by more than 3 counts";
-  EXPECT_LE(max_dtau, max_dtau_allowed) << "torque commands apart by more than the quantization allows";
+  EXPECT_LE(max_dtau, 1.0) << "torque commands apart by more than the quantization allows";
   std::printf("[ figures  ] max |q_can - q_ref| %.2f counts, max torque difference %.2f of the quantization bound\n",
               max_dq, max_dtau);
 }

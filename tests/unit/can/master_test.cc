@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <memory>
 #include <string>
 #include <vector>
@@ -27,20 +28,6 @@ using canopen::DriveState;
 
 constexpr std::int64_t kPeriodUs = 1000;
 constexpr std::uint32_t kRatedMNm[3] = {125, 150, 150};
-
-// The rig owns its transport: a non-owning view of a bus endpoint.
-class EndpointView : public Transport {
- public:
-  explicit EndpointView(MemoryBus::Endpoint* e) : e_(e) {}
-  TxResult send(const CanFrame& f) noexcept override { return e_->send(f); }
-  bool receive(CanFrame* out) noexcept override { return e_->receive(out); }
-  BusCondition bus() noexcept override { return e_->bus(); }
-  void wait(std::int64_t) override {}
-  const char* name() const noexcept override { return "view"; }
-
- private:
-  MemoryBus::Endpoint* e_;
-};
 
 MasterConfig master_config() {
   MasterConfig m;
@@ -78,7 +65,7 @@ struct Bench {
     drive_ep = bus.add_endpoint();
     CanRigConfig rc;
     rc.master = std::move(m);
-    rig = std::make_unique<CanRig>(rc, std::make_unique<EndpointView>(master_ep));
+    rig = std::make_unique<CanRig>(rc, std::make_unique<TransportRef>(*master_ep));
     for (int j = 0; j < num_drives; ++j)
       drives.push_back(std::make_unique<rigsim::DriveNode>(drive_config(j, j == 1 ? rated1 : kRatedMNm[j])));
     for (auto& d : drives) {
@@ -379,6 +366,12 @@ TEST(Master, ConfigIsValidated) {
   EXPECT_FALSE(busy.warnings().empty());
   busy.velocity_pdo = false;
   EXPECT_LT(busy.bus_load(), 0.85);
+  // The figures docs/config.md quotes (bitrate): 995 and 710 bits per 1 ms period at 1 Mbit/s.
+  busy.velocity_pdo = true;
+  EXPECT_EQ(busy.bits_per_cycle(), 995);
+  busy.velocity_pdo = false;
+  EXPECT_EQ(busy.bits_per_cycle(), 710);
+  std::printf("[ figures  ] 3 drives at 1 kHz on 1 Mbit/s: %.1f%% without the velocity PDO\n", 100 * busy.bus_load());
 }
 
 TEST(Master, CyclicPathAllocatesNothing) {

@@ -1,6 +1,6 @@
 // tensorhap-rigsim's configuration (apps/rigsim/rigsim_config): config/rigs/vcan.toml loads with tensorhapd's
-// parser for the device and [rig.sim] and rigsim's for [rig.can]; messages keep their file:line; the simulation
-// config it makes (nodes, scaling, --nodes subsets); node lists.
+// parser; messages keep their file:line; the simulation config it makes (nodes, scaling, --nodes subsets); node
+// lists.
 #include "rigsim/rigsim_config.h"
 
 #include <gtest/gtest.h>
@@ -45,26 +45,27 @@ std::string replace(std::string s, const std::string& from, const std::string& t
 TEST(RigsimConfig, LoadsTheVcanRig) {
   const RigsimConfig c = load_rigsim_config(std::string(TENSORHAP_SOURCE_DIR) + "/config/rigs/vcan.toml");
   EXPECT_EQ(c.rig.name, "vcan");
-  EXPECT_EQ(c.can.interface, "vcan0");
-  EXPECT_EQ(c.can.node_ids[0], 1);
-  EXPECT_EQ(c.can.node_ids[2], 3);
-  EXPECT_EQ(c.can.counts_per_motor_rev[1], 4000.0);
-  EXPECT_EQ(c.can.rated_torque_mNm[0], 100.0);
-  EXPECT_EQ(c.can.max_torque_per_mille[0], 1600.0);
-  EXPECT_EQ(c.can.deadman_drive, 0);
+  EXPECT_EQ(c.rig.can.interface, "vcan0");
+  EXPECT_EQ(c.rig.can.master.drives[0].node_id, 1);
+  EXPECT_EQ(c.rig.can.master.drives[2].node_id, 3);
+  EXPECT_EQ(c.rig.can.master.drives[1].scaling.counts_per_motor_rev, 4000.0);
+  EXPECT_EQ(c.rig.can.master.drives[0].scaling.rated_torque_Nm * 1000, 100.0);
+  EXPECT_EQ(c.rig.can.master.drives[0].scaling.max_torque_per_mille, 1600);
+  EXPECT_EQ(c.rig.can.master.deadman_drive, 0);
   EXPECT_EQ(c.rig.sim.hand_waypoints.size(), 7U);
   EXPECT_EQ(c.rig.device.kind, rt::DeviceKind::kPhantom);
   EXPECT_EQ(c.rig.realtime.rate_hz, 1000.0);
   // The motor encoders times the gears are the sim's joint encoders.
   for (int j = 0; j < 3; ++j)
-    EXPECT_NEAR(c.can.counts_per_motor_rev[j] * c.rig.device.transmission.gear_ratio[j],
+    EXPECT_NEAR(c.rig.can.master.drives[static_cast<std::size_t>(j)].scaling.counts_per_motor_rev *
+                    c.rig.device.transmission.gear_ratio[j],
                 c.rig.sim.encoder_counts_per_rev[j], 1e-6);
 }
 
 TEST(RigsimConfig, SimulationConfigFromTheRig) {
   const RigsimConfig c = parse_rigsim_config(vcan_text(), "vcan.toml");
   const auto device = rt::make_device(c.rig.device);
-  rigsim::RigSimulationConfig rc = simulation_config(c, *device, {});
+  rigsim::RigSimulationConfig rc = simulation_config(c, {});
   ASSERT_EQ(rc.nodes.size(), 3U);
   EXPECT_EQ(rc.nodes[1].node_id, 2);
   EXPECT_EQ(rc.nodes[0].rated_torque_mNm, 100U);
@@ -73,16 +74,16 @@ TEST(RigsimConfig, SimulationConfigFromTheRig) {
   EXPECT_EQ(rc.nodes[1].deadman_statusword_bit, -1);
   EXPECT_EQ(rc.joints[1].gear_ratio, 11.2);
   EXPECT_EQ(rc.joints[0].direction, 1);
-  EXPECT_EQ(simulation_config(c, *device, {1, 2}).nodes.size(), 2U);
-  EXPECT_THROW(simulation_config(c, *device, {9}), std::invalid_argument);
-  EXPECT_THROW(simulation_config(c, *device, {2}), std::invalid_argument);  // joint 1 without joint 0
+  EXPECT_EQ(simulation_config(c, {1, 2}).nodes.size(), 2U);
+  EXPECT_THROW(simulation_config(c, {9}), std::invalid_argument);
+  EXPECT_THROW(simulation_config(c, {2}), std::invalid_argument);  // joint 1 without joint 0
   const rigsim::RigSimulation sim(*device, c.rig.sim, rc);
   EXPECT_EQ(sim.node_count(), 3U);
 }
 
 TEST(RigsimConfig, ErrorsKeepFileAndLine) {
   const std::string text = vcan_text();
-  // A bad [rig.sim] value is tensorhapd's message, on the right line although [rig.can] lines were blanked.
+  // A bad [rig.sim] value: tensorhapd's message, on its line.
   const std::string bad_sim = replace(text, "handle_mass_kg = 0.015", "handle_mass_kg = -1.0");
   const std::string e1 = error_of(bad_sim);
   EXPECT_NE(e1.find("vcan.toml:" + std::to_string(line_of(bad_sim, "handle_mass_kg = -1.0")) + ":"), std::string::npos)

@@ -204,6 +204,7 @@ class Master {
   bool advance_sdo(int i, std::int64_t now_us);  // false: failed (error_ set)
   void handle_sdo_event(int i, canopen::SdoEvent e, const canopen::CanFrame& out, std::int64_t now_us);
   void try_recover(std::int64_t now_us) noexcept;
+  bool all_enabled() const noexcept;
 
   MasterConfig config_;
   std::vector<DriveRuntime> rt_;

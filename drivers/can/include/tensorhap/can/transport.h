@@ -34,6 +34,21 @@ class Transport {
   virtual const char* name() const noexcept = 0;
 };
 
+/// A transport that forwards to one it does not own (a MemoryBus endpoint, say), for owners that take a
+/// unique_ptr<Transport> while the bus keeps the endpoint.
+class TransportRef : public Transport {
+ public:
+  explicit TransportRef(Transport& t) noexcept : t_(t) {}
+  TxResult send(const canopen::CanFrame& frame) noexcept override { return t_.send(frame); }
+  bool receive(canopen::CanFrame* out) noexcept override { return t_.receive(out); }
+  BusCondition bus() noexcept override { return t_.bus(); }
+  void wait(std::int64_t timeout_us) override { t_.wait(timeout_us); }
+  const char* name() const noexcept override { return t_.name(); }
+
+ private:
+  Transport& t_;
+};
+
 /// An in-memory CAN bus: every frame an endpoint sends reaches every other endpoint's queue, in order (a broadcast
 /// medium, like CAN). Single-threaded: the test or the in-process simulation drives every endpoint in turn.
 class MemoryBus {
