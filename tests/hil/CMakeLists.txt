@@ -14,6 +14,12 @@ target_link_libraries(hil_socketcan_test PRIVATE tensorhap::socketcan tensorhap_
 add_test(NAME hil_socketcan_test COMMAND ${uml_run} --timeout 120 -- $<TARGET_FILE:hil_socketcan_test>)
 set_tests_properties(hil_socketcan_test PROPERTIES LABELS "hil" SKIP_RETURN_CODE 77 TIMEOUT 150 RUN_SERIAL TRUE)
 
+# hil_can_replay: the recording's torque commands against the in-process controller fed with the recording's
+# feedback (can_replay.cc); can_loop_test.sh runs it on the host after the startup and garbage guests.
+find_package(CLI11 REQUIRED)
+add_executable(hil_can_replay can_replay.cc)
+target_link_libraries(hil_can_replay PRIVATE tensorhap::daemon_config CLI11::CLI11 tensorhap_warnings)
+
 # The whole loop over CAN: tensorhapd (config/rigs/vcan.toml) against tensorhap-rigsim on vcan0, judged from a
 # candump recording (can_loop_guest.sh lists the scenarios).
 foreach(scenario startup heartbeat-stop kill-master bus-off garbage)

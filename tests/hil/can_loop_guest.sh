@@ -47,7 +47,13 @@ sed -e "s/^rate_hz = .*/rate_hz = $rate.0/" -e "s/^overrun_fault_streak = .*/ove
     -e "s/^lock_memory = .*/lock_memory = false/" -e "s/^\\[rig.can\\]/[rig.can]\\npdo_timeout_cycles = 10/" \
     -e "s/^master_heartbeat_timeout_ms = [0-9]*/master_heartbeat_timeout_ms = $master_timeout/" \
     -e "s/^drive_heartbeat_timeout_ms = [0-9]*/drive_heartbeat_timeout_ms = $drive_timeout/" "$cfg" > hil.toml
+# The dead-man (rigsim's [rig.sim] enable, in drive 1's statusword) is pressed afresh a few times after the start-up
+# (which takes 1 to 2 s here): the safety stage arms only on a fresh press, and a device that never goes live
+# commands no torque, which would leave the torque replay (hil_can_replay) nothing to compare.
+sed -i 's/^enable = .*/enable = [[2.0, 2.2], [2.6, 2.8], [3.2, inf]]/' hil.toml
+grep -q '^enable = \[\[2.0' hil.toml || { echo "could not set the dead-man schedule in hil.toml"; exit 1; }
 case "$scenario" in
+  startup) duration=4 ;;
   heartbeat-stop) faults="--fault '1.5 heartbeat-stop node=2'" ;;
   garbage) faults="--fault '3.0 garbage node=2 count=20' --fault '6.0 garbage node=2 count=20'"; duration=12 ;;
   bus-off)

@@ -157,6 +157,20 @@ std::string CanRig::report() const {
   return r + buf;
 }
 
+CanRig::Snapshot CanRig::snapshot() const {
+  Snapshot s{master_, next_cycle_us_, started_us_, t_last_us_, {}, {}};
+  for (int j = 0; j < rt::kJoints; ++j) s.q_last[j] = q_last_[j], s.qd_filt[j] = qd_filt_[j];
+  return s;
+}
+
+void CanRig::restore(const Snapshot& s) {
+  master_ = s.master;
+  next_cycle_us_ = s.next_cycle_us;
+  started_us_ = s.started_us;
+  t_last_us_ = s.t_last_us;
+  for (int j = 0; j < rt::kJoints; ++j) q_last_[j] = s.q_last[j], qd_filt_[j] = s.qd_filt[j];
+}
+
 void CanRig::stop() noexcept {
   try {
     for (int i = 0; i < master_.num_drives(); ++i) {

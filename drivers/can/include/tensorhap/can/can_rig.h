@@ -49,6 +49,15 @@ class CanRig : public rt::Rig {
   MasterPhase startup_step(std::int64_t now_us);
   void begin_startup(std::int64_t now_us);
 
+  /// Everything but the transport, for a replay that tries a tick more than once (tests/hil/can_replay.cc). Not RT.
+  struct Snapshot {
+    Master master;
+    std::int64_t next_cycle_us, started_us, t_last_us;
+    double q_last[rt::kJoints], qd_filt[rt::kJoints];
+  };
+  Snapshot snapshot() const;
+  void restore(const Snapshot& s);
+
  private:
   void flush(std::int64_t now_us) noexcept;
   void drain(std::int64_t now_us, int max_frames) noexcept;
