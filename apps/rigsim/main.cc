@@ -149,6 +149,7 @@ int main(int argc, char** argv) {
   rigsim_app::RigsimConfig config;
   std::unique_ptr<rt::Device> device;
   std::unique_ptr<rigsim::RigSimulation> sim;
+  std::vector<socketcan::Filter> filters;
   std::optional<Log> log;
   try {
     config = rigsim_app::load_rigsim_config(config_path);
@@ -163,6 +164,17 @@ int main(int argc, char** argv) {
         nodes_text.empty() ? std::vector<std::uint8_t>{} : rigsim_app::parse_node_list(nodes_text);
     rigsim::RigSimulationConfig rc = rigsim_app::simulation_config(config, only);
     rc.faults = faults;
+    // Kernel filters for what CiA 402 drives consume, as a real drive's CAN controller filters in hardware: NMT,
+    // SYNC, their RPDOs and SDO requests, and the master's heartbeat. Everything else (a cangen flood, the other
+    // drives' traffic) never costs the simulator a system call.
+    for (std::uint32_t id :
+         {canopen::cob::kNmtId, canopen::cob::kSyncId, canopen::cob::heartbeat(config.rig.can.master.master_node_id)})
+      filters.push_back({id, CAN_SFF_MASK | CAN_EFF_FLAG | CAN_RTR_FLAG});
+    for (const rigsim::DriveNodeConfig& n : rc.nodes) {
+      for (int p = 1; p <= 4; ++p)
+        filters.push_back({canopen::cob::rpdo(p, n.node_id), CAN_SFF_MASK | CAN_EFF_FLAG | CAN_RTR_FLAG});
+      filters.push_back({canopen::cob::sdo_rx(n.node_id), CAN_SFF_MASK | CAN_EFF_FLAG | CAN_RTR_FLAG});
+    }
     sim = std::make_unique<rigsim::RigSimulation>(*device, config.rig.sim, std::move(rc));
     log.emplace(log_path);
   } catch (const std::exception& e) {
@@ -178,6 +190,7 @@ int main(int argc, char** argv) {
     sc.interface = interface;
     sc.error_frames = false;  // the simulated drives do not listen to controller errors
     sc.receive_own = false;
+    sc.filters = filters;
     bus = std::make_unique<socketcan::CanSocket>(sc);
     bool need_error_frames = false;
     for (const rigsim::FaultEvent& e : sim->faults())

@@ -447,6 +447,7 @@ void parse_rig_can(Ctx& c, const toml::table& t, const RigConfig& rig, can::CanR
                   "enable_timeout_ms",
                   "bus_off_recovery",
                   "bitrate",
+                  "fd",
                   "send_busy_fault_streak",
                   "max_frames_per_read",
                   "velocity_filter_hz"});
@@ -529,6 +530,7 @@ void parse_rig_can(Ctx& c, const toml::table& t, const RigConfig& rig, can::CanR
     c.given(n + ".bus_off_recovery", *v);
   }
   opt_int(c, t, n, "bitrate", &m.bitrate);
+  opt(c, t, n, "fd", &cc.fd);
   opt_int(c, t, n, "send_busy_fault_streak", &cc.send_busy_fault_streak);
   opt_int(c, t, n, "max_frames_per_read", &cc.max_frames_per_read);
   opt(c, t, n, "velocity_filter_hz", &cc.velocity_filter_hz);

@@ -79,6 +79,7 @@ std::unique_ptr<Transport> make_socketcan_transport(const CanRigConfig& config) 
   socketcan::SocketConfig sc;
   sc.interface = config.interface;
   sc.error_frames = true;
+  sc.fd = config.fd;
   sc.busy_fault_streak = config.send_busy_fault_streak;
   namespace cob = canopen::cob;
   for (const DriveConfig& d : config.master.drives) {

@@ -391,7 +391,7 @@ const std::string kCanRig =
 
 TEST(RigConfig, CanRigTakesTheDriveScalingFromTheDeviceTransmission) {
   const RigConfig c = parse_rig_config(kCanRig +
-                                           "bitrate = 0\nbus_off_recovery = \"restart\"\n"
+                                           "bitrate = 0\nfd = true\nbus_off_recovery = \"restart\"\n"
                                            "drive_heartbeat_timeout_ms = 25\ndeadman_drive = 0\n",
                                        kRig);
   EXPECT_EQ(c.rig_kind, "can");
@@ -409,6 +409,8 @@ TEST(RigConfig, CanRigTakesTheDriveScalingFromTheDeviceTransmission) {
   EXPECT_EQ(k.master.bus_off_recovery, can::BusOffRecovery::kRestart);
   EXPECT_EQ(k.master.deadman_drive, 0);
   EXPECT_EQ(k.master.bitrate, 0);
+  EXPECT_TRUE(k.fd);
+  EXPECT_FALSE(parse_rig_config(kCanRig, kRig).can.fd);
 }
 
 TEST(RigConfigErrors, CanRigMessagesNameTheKeyTheFileUses) {
@@ -416,7 +418,7 @@ TEST(RigConfigErrors, CanRigMessagesNameTheKeyTheFileUses) {
   EXPECT_EQ(rig_error(kCanRig + "node_ids_x = 1\n"),
             f + ":14: rig.can.node_ids_x: unknown key (expected one of: abort_connection_option, bitrate, "
                 "boot_timeout_ms, bus_off_recovery, counts_per_motor_rev, deadman_drive, deadman_statusword_bit, "
-                "drive_heartbeat_period_ms, drive_heartbeat_timeout_ms, enable_timeout_ms, fault_reaction_option, "
+                "drive_heartbeat_period_ms, drive_heartbeat_timeout_ms, enable_timeout_ms, fault_reaction_option, fd, "
                 "interface, master_heartbeat_period_ms, master_heartbeat_timeout_ms, master_node_id, "
                 "max_frames_per_read, max_torque_per_mille, node_ids, offset_rad, pdo_timeout_cycles, "
                 "quick_stop_option, rated_torque_mNm, sdo_timeout_ms, send_busy_fault_streak, start_timeout_ms, "

@@ -16,8 +16,11 @@
 namespace tensorhap::can {
 
 struct CanRigConfig {
-  MasterConfig master;                        ///< drives 0, 1, 2 are joints 0, 1, 2
-  std::string interface = "vcan0";            ///< for SocketCAN (make_socketcan_transport)
+  MasterConfig master;              ///< drives 0, 1, 2 are joints 0, 1, 2
+  std::string interface = "vcan0";  ///< for SocketCAN (make_socketcan_transport)
+  /// Open the socket for CAN FD (CAN_RAW_FD_FRAMES; the interface must have the FD MTU). The master still sends
+  /// classic frames, which an FD bus carries unchanged: the CiA 402 objects it exchanges fit 8 bytes.
+  bool fd = false;
   std::uint32_t send_busy_fault_streak = 10;  ///< cycles in a row with refused frames before kSendBlocked
   int max_frames_per_read = 64;  ///< frames read() takes per tick at most (the rest wait for the next tick)
   /// Without the velocity PDO, qd is the positions' finite difference through a first-order filter at this cut-off.
