@@ -88,8 +88,9 @@ case "$scenario" in
     tx0=$(cat /sys/class/net/vcan0/statistics/tx_packets)
     for id in 123 456 5FF 6A0 7E5; do
       # ~1 kHz: what the guest's one CPU carries next to the loop and the simulator (a faster flood starves the
-      # simulator of CPU, which a real drive would not be, and its heartbeats stop).
-      cangen vcan0 -g 1 -p 10 -I $id -L r -D r -n 2000 2>> cangen.err || echo "cangen failed: $(cat cangen.err)"
+      # simulator of CPU, which a real drive would not be, and its heartbeats stop). At the lowest priority, for
+      # the same reason: the simulated drives share this CPU with the generator, real ones have their own.
+      nice -n 19 cangen vcan0 -g 1 -p 10 -I $id -L r -D r -n 2000 2>> cangen.err || echo "cangen failed: $(cat cangen.err)"
     done
     sent=$(( $(cat /sys/class/net/vcan0/statistics/tx_packets) - tx0 ))
     wait $daemon_pid; status=$? ;;

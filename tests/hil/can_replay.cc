@@ -12,10 +12,10 @@
 // not modelled at all: whatever they answered is taken from the recording, so this checks that the commands on the
 // wire are what the in-process controller computes from the feedback on the wire.
 //
-// A tick's deadline is not on the bus: it is recovered from the SYNC times, k = round((t_sync - t_sync0) / period)
-// (the loop skips whole periods when it wakes more than a period late), and the fit is reported ("deadline
-// residual": how far a SYNC came after its reconstructed deadline, in periods). The controller's dt (safety
-// filters) depends on it, so a wrong reconstruction shows as torque mismatches, not as a silent pass.
+// A tick's deadline is not on the bus: it is rebuilt tick by tick from when the previous tick ended and when this
+// one sent its first command (the loop skips whole periods when it wakes more than a period late); where that is
+// ambiguous by a period the tick is tried both ways, and how often that was needed is reported. The controller's dt
+// enters only its safety filters (slew and passivity limits), so a wrong reconstruction shows only where those bind.
 //
 //   hil_can_replay --config hil.toml --scene liver.toml --bank liver.bank --log bus.log [--csv replay.csv]
 //                  [--tolerance 1]
@@ -200,11 +200,15 @@ int run(int argc, char** argv) {
       listened.push_back(id);
     codecs.emplace_back(canopen::PdoCodecConfig{d.node_id, mc.torque_actual_mapped});
   }
+  // Only this network's objects: a frame on another node's RPDO id (cangen's 0x456 is RPDO3 of node 0x56) is
+  // neither the master's nor for it.
   auto is_master = [&](std::uint32_t id) {
-    using F = cob::Function;
-    const F f = cob::classify(id).function;
-    return f == F::kNmt || f == F::kSync || f == F::kRpdo1 || f == F::kRpdo2 || f == F::kRpdo3 || f == F::kRpdo4 ||
-           f == F::kSdoRx || id == master_hb;
+    if (id == cob::kNmtId || id == cob::kSyncId || id == master_hb) return true;
+    for (const can::DriveConfig& d : mc.drives)
+      if (id == cob::rpdo(1, d.node_id) || id == cob::rpdo(2, d.node_id) || id == cob::rpdo(3, d.node_id) ||
+          id == cob::rpdo(4, d.node_id) || id == cob::sdo_rx(d.node_id))
+        return true;
+    return false;
   };
   auto rpdo1_drive = [&](std::uint32_t id) -> int {
     for (std::size_t i = 0; i < mc.drives.size(); ++i)
@@ -282,15 +286,20 @@ int run(int argc, char** argv) {
   std::ofstream csv;
   if (!csv_path.empty()) {
     csv.open(csv_path);
-    csv << "tick,k,t_s,node,controlword_wire,controlword_replay,torque_wire,torque_replay,held_back\n";
+    csv << "tick,k,t_s,node,controlword_wire,controlword_replay,torque_wire,torque_replay,held_back,x_m,y_m,z_m\n";
   }
   std::size_t compared = 0, cw_mismatch = 0, torque_mismatch = 0, missing = 0, nonzero = 0;
   std::size_t late_ticks = 0, late_frames = 0;
   std::int64_t late_max_us = 0;
   int max_diff = 0;
-  double max_residual = 0, sum_residual = 0;
-  std::int64_t last_k = -1;
-  std::size_t skipped = 0;
+  // The ticks' deadlines, one tick after the other as the loop makes them: tick n wakes no earlier than its
+  // natural deadline d(n-1) + T and than the end of tick n-1 (its SYNC), and no later than its first command; the
+  // loop skips m whole periods when it wakes m or more periods after the natural deadline. The estimate takes the
+  // latest of the three bounds; a wake near a period boundary after a stall stays ambiguous by one period, so a
+  // tick that does not reproduce the wire is also tried one period either side (counted and reported).
+  std::int64_t deadline_us = log[ticks.front().first].t_us;
+  std::size_t skipped = 0, dt_corrected = 0;
+  std::vector<std::int64_t> lateness_us;
   std::size_t fed = i;
   std::vector<std::size_t> pending;  // the drives' frames on the bus before this tick's commands, not yet delivered
   std::string first_problem;
@@ -332,39 +341,52 @@ int run(int argc, char** argv) {
       if (!is_master(log[fed].frame.id) &&
           std::find(listened.begin(), listened.end(), log[fed].frame.id) != listened.end())
         pending.push_back(fed);
-    const double periods = static_cast<double>(log[t.sync].t_us - t0_us) / static_cast<double>(period_us);
-    std::int64_t k = std::llround(periods);
-    if (k <= last_k) k = last_k + 1;  // every SYNC is a tick of its own
-    if (last_k >= 0) skipped += static_cast<std::size_t>(k - last_k - 1);
-    last_k = k;
-    const double residual = periods - static_cast<double>(k);
-    max_residual = std::max(max_residual, std::abs(residual));
-    sum_residual += residual;
-    const std::int64_t t_ns = (t0_us + k * period_us) * 1000;
+    std::int64_t m = 0;  // whole periods skipped before this tick, estimated
+    if (n > 0) {
+      const std::int64_t natural = deadline_us + period_us;
+      const std::int64_t wake = std::max({natural, log[ticks[n - 1].sync].t_us, log[t.first].t_us});
+      m = (wake - natural) / period_us;
+    }
 
     // read() drains what is in the socket when the tick starts; a frame that arrived while the tick computed (the
     // guest is slow: a few ms) was on the bus before the tick's commands but is read by the next tick. The drain
     // takes a prefix of the arrivals, so try every prefix, longest first, and keep the first that reproduces the
-    // wire; if none does, the longest one's result is the mismatch reported.
+    // wire, with the estimated deadline first and then one period either side; if none does, the estimate with
+    // every arrival is the mismatch reported.
     const can::CanRig::Snapshot rig0 = rig.snapshot();
     const rt::ControllerState state0 = *state;
+    auto deadline_for = [&](std::int64_t skip) { return n == 0 ? deadline_us : deadline_us + (1 + skip) * period_us; };
     Outcome o;
     std::size_t take = pending.size();
-    for (;;) {
-      o = try_tick(t, t_ns, take);
-      if (o.matches || take == 0) break;
-      rig.restore(rig0);
-      *state = state0;
-      bus.clear();
-      --take;
+    std::int64_t chosen = m;
+    bool found = false;
+    for (std::int64_t skip : {m, m - 1, m + 1}) {
+      if (skip < 0 || (n == 0 && skip != m)) continue;
+      for (take = pending.size();; --take) {
+        o = try_tick(t, deadline_for(skip) * 1000, take);
+        if (o.matches) break;
+        rig.restore(rig0);
+        *state = state0;
+        bus.clear();
+        if (take == 0) break;
+      }
+      if (o.matches) {
+        chosen = skip;
+        found = true;
+        break;
+      }
     }
-    if (!o.matches && take != pending.size()) {  // nothing matched: report the natural hypothesis
-      rig.restore(rig0);
-      *state = state0;
-      bus.clear();
+    if (!found) {  // nothing matched: report the natural hypothesis
       take = pending.size();
-      o = try_tick(t, t_ns, take);
+      chosen = m;
+      o = try_tick(t, deadline_for(m) * 1000, take);
     }
+    if (chosen != m) ++dt_corrected;
+    const std::int64_t k_deadline_us = deadline_for(chosen);
+    if (n > 0) skipped += static_cast<std::size_t>(chosen);
+    deadline_us = k_deadline_us;
+    lateness_us.push_back(log[t.sync].t_us - deadline_us);
+    const std::int64_t k = (deadline_us - log[ticks.front().first].t_us) / period_us;
     if (take < pending.size()) {
       ++late_ticks;
       late_frames += pending.size() - take;
@@ -404,7 +426,8 @@ int run(int argc, char** argv) {
       if (csv.is_open())
         csv << n << ',' << k << ',' << 1e-6 * static_cast<double>(log[t.sync].t_us - t0_us) << ',' << int{node} << ','
             << wire.controlword << ',' << replay.controlword << ',' << wire.target_torque_per_mille << ','
-            << replay.target_torque_per_mille << ',' << (pending.size()) << '\n';
+            << replay.target_torque_per_mille << ',' << (pending.size()) << ',' << state->sample.x_device_m[0] << ','
+            << state->sample.x_device_m[1] << ',' << state->sample.x_device_m[2] << '\n';
     }
   }
   std::printf(
@@ -415,8 +438,20 @@ int run(int argc, char** argv) {
       "replay: %zu ticks read frames that arrived while they computed (%zu frames, the oldest %.1f ms before the "
       "tick's first command)\n",
       late_ticks, late_frames, 1e-3 * static_cast<double>(late_max_us));
-  std::printf("replay: deadline residual (SYNC time - reconstructed deadline): max %.3f periods, mean %.3f\n",
-              max_residual, sum_residual / static_cast<double>(ticks.size()));
+  std::sort(lateness_us.begin(), lateness_us.end());
+  {
+    const can::MasterCounters& mcnt = rig.master().counters();
+    std::printf(
+        "replay: the replayed master received %llu frames (tpdo %llu, heartbeat %llu, emcy %llu, sdo %llu, "
+        "malformed %llu)\n",
+        static_cast<unsigned long long>(mcnt.frames_in), static_cast<unsigned long long>(mcnt.tpdo),
+        static_cast<unsigned long long>(mcnt.heartbeats), static_cast<unsigned long long>(mcnt.emcy),
+        static_cast<unsigned long long>(mcnt.sdo), static_cast<unsigned long long>(mcnt.malformed));
+  }
+  std::printf("replay: %zu ticks matched only with their deadline one period from the estimate\n", dt_corrected);
+  std::printf("replay: SYNC after its reconstructed deadline: median %.1f ms, max %.1f ms (period %.1f ms)\n",
+              1e-3 * static_cast<double>(lateness_us[lateness_us.size() / 2]),
+              1e-3 * static_cast<double>(lateness_us.back()), 1e-3 * static_cast<double>(period_us));
   if (state->safety.faults())
     std::printf("replay: note: the replayed controller latched faults %u\n", state->safety.faults());
   if (!first_problem.empty()) std::printf("replay: first problem: %s\n", first_problem.c_str());
