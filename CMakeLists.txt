@@ -34,6 +34,9 @@ find_package(Threads REQUIRED)
 add_subdirectory(rt)
 add_subdirectory(offline)
 add_subdirectory(drivers)
+# The LCM types (non-real-time consumers only: the bridge and the visualizer).
+add_subdirectory(msg)
+add_subdirectory(bridge)
 add_subdirectory(apps)
 
 if(TENSORHAP_BUILD_TESTS)

@@ -30,3 +30,10 @@ if(TARGET tensorhap_socketcan)
                         $<BUILD_INTERFACE:tensorhap_warnings>)
   install(TARGETS tensorhap-rigsim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endif()
+
+# tensorhap-bridge: tensorhapd's telemetry -> LCM (docs/bridge.md). Non-real-time, its own process. Reads the rig
+# and scene files with tensorhapd's parser, and links offline's util only for SHA-256 of the bank (load_t).
+add_executable(tensorhap-bridge bridge/main.cc)
+target_link_libraries(tensorhap-bridge PRIVATE tensorhap::bridge tensorhap::daemon_config tensorhap::util
+                      CLI11::CLI11 $<BUILD_INTERFACE:tensorhap_warnings>)
+install(TARGETS tensorhap-bridge RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -37,3 +37,14 @@ add_test(NAME tensorhapd_smoke COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/integration/t
                                        ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
 set_tests_properties(tensorhapd_smoke PROPERTIES LABELS "integration" TIMEOUT 120)
 add_subdirectory(hil)
+# tensorhap-bridge + tensorhapd + lcm-logger over udpm:// in a private network namespace (docs/bridge.md).
+add_test(NAME bridge_lcm COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/integration/bridge_lcm.sh
+                                 ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+set_tests_properties(bridge_lcm PROPERTIES LABELS "integration" TIMEOUT 120 SKIP_RETURN_CODE 77)
+# The Java types jar for lcm-spy (msg/CMakeLists.txt, not built by default): built here, then bridge_lcm decodes its
+# recorded session with it (tests/integration/LogDecode.java).
+if(TARGET lcm_java_types)
+  add_test(NAME lcm_java_types_build COMMAND ${CMAKE_COMMAND} --build ${PROJECT_BINARY_DIR} --target lcm_java_types)
+  set_tests_properties(lcm_java_types_build PROPERTIES LABELS "integration" FIXTURES_SETUP lcm_java_types)
+  set_tests_properties(bridge_lcm PROPERTIES FIXTURES_REQUIRED lcm_java_types)
+endif()

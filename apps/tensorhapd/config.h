@@ -63,6 +63,14 @@ SceneTools parse_scene_tools(const std::string& text, const std::filesystem::pat
 
 /// The controller's frame and tool mounts from a rig and a scene's tools (validated; throws ConfigError).
 rt::ControllerConfig controller_config(const RigConfig& rig, const SceneTools& tools);
+/// The snapshot-only segment where tensorhapd publishes each tick's rt::ContactSample: "<telemetry.name>.contacts",
+/// capacity 1 (the ring is not used), so every reader finds it from the rig file alone.
+inline rt::TelemetryConfig contacts_telemetry(const rt::TelemetryConfig& tick_telemetry) {
+  rt::TelemetryConfig c = tick_telemetry;
+  c.name += ".contacts";
+  c.capacity = 1;
+  return c;
+}
 /// The tools' shapes in order, as rt::ContactSolver takes them.
 std::vector<rt::ToolSpec> tool_specs(const SceneTools& tools);
 

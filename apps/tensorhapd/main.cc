@@ -45,12 +45,15 @@ extern "C" void on_signal(int) {
   if (rt::PeriodicLoop* l = g_loop.load()) l->request_stop();
 }
 
-// The RT task: one controller step per tick, then the sample into telemetry (wait-free).
+// The RT task: one controller step per tick, then the sample into telemetry (wait-free). The contact set goes to a
+// second, snapshot-only segment (a 2.1 kB seqlocked copy per tick; too big to be worth a ring slot per tick).
 class HapticTask final : public rt::Task {
  public:
-  HapticTask(const rt::Controller& c, rt::ControllerState* s, rt::TelemetryWriter<rt::TickSample>* t)
-      : controller_(c), state_(s), telemetry_(t) {}
-  void on_start(std::int64_t) noexcept override {
+  HapticTask(const rt::Controller& c, rt::ControllerState* s, rt::TelemetryWriter<rt::TickSample>* t,
+             rt::TelemetryWriter<rt::ContactSample>* contacts)
+      : controller_(c), state_(s), telemetry_(t), contacts_(contacts) {}
+  void on_start(std::int64_t first_deadline_ns) noexcept override {
+    first_deadline_ns_ = first_deadline_ns;
     // Effective where Eigen's assertions are compiled in (EIGEN_RUNTIME_NO_MALLOC, no NDEBUG): any heap use by
     // Eigen on this thread then aborts. controller_no_alloc_test proves step() allocates nothing at all.
 #ifdef EIGEN_RUNTIME_NO_MALLOC
@@ -59,8 +62,18 @@ class HapticTask final : public rt::Task {
   }
   void tick(const rt::TickInfo& info) noexcept override {
     controller_.step(info.deadline_ns, info.overrun_fault, state_);
-    telemetry_->push(state_->sample);
-    telemetry_->publish(state_->sample);
+    // The loop's statistics as readers see them, from TickInfo alone (the loop's own counters are only safe to
+    // read after join): a streak > 0 means the previous tick overran, each overrun is seen once that way.
+    if (info.overrun_streak > 0) ++overruns_;
+    rt::TickSample& o = state_->sample;
+    o.wake_jitter_ns = info.wake_ns - info.deadline_ns;
+    o.overruns = overruns_;
+    const std::int64_t deadlines = (info.deadline_ns - first_deadline_ns_) / info.period_ns;
+    o.skipped_deadlines =
+        deadlines > static_cast<std::int64_t>(info.tick) ? static_cast<std::uint64_t>(deadlines) - info.tick : 0;
+    telemetry_->push(o);
+    telemetry_->publish(o);
+    contacts_->publish(state_->contacts);
   }
   void on_stop() noexcept override {
 #ifdef EIGEN_RUNTIME_NO_MALLOC
@@ -72,6 +85,9 @@ class HapticTask final : public rt::Task {
   const rt::Controller& controller_;
   rt::ControllerState* state_;
   rt::TelemetryWriter<rt::TickSample>* telemetry_;
+  rt::TelemetryWriter<rt::ContactSample>* contacts_;
+  std::int64_t first_deadline_ns_ = 0;
+  std::uint64_t overruns_ = 0;
 };
 
 // The value of "key": "..." after the first occurrence of `section` in the provenance JSON ("" if absent).
@@ -210,8 +226,9 @@ int run(int argc, char** argv) {
               rig.name(), cfg.realtime.rate_hz);
   fs::create_directories(out_dir);
   rt::TelemetryWriter<rt::TickSample> telemetry(cfg.telemetry);
+  rt::TelemetryWriter<rt::ContactSample> contacts(daemon::contacts_telemetry(cfg.telemetry));
   rt::PeriodicLoop loop(cfg.realtime);
-  HapticTask task(controller, state.get(), &telemetry);
+  HapticTask task(controller, state.get(), &telemetry, &contacts);
 
   // ---- The non-RT side: drain the ring into the CSV while the loop runs (never touches the RT state).
   std::ofstream csv(out_dir / "trace.csv.tmp");

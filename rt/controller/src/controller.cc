@@ -130,6 +130,9 @@ void Controller::step(std::int64_t t_ns, bool overrun_fault, ControllerState* s)
     o.indentation_m[t] = have ? s->contact.tools[static_cast<std::size_t>(t)].indentation_m : 0.0;
     o.points[t] = have ? s->contact.tools[static_cast<std::size_t>(t)].num_points : 0;
   }
+  s->contacts.tick = tick;
+  s->contacts.bank_checksum = solver_.model().bank().header().checksum;
+  make_contact_sample(s->contact, &s->contacts);
   o.faults = s->safety.faults();
   o.contact_status = s->contact.status;
   o.rig_status = s->rig.status;
@@ -147,6 +150,29 @@ void Controller::step(std::int64_t t_ns, bool overrun_fault, ControllerState* s)
   s->last_t_ns = t_ns;
   s->started = true;
   ++s->tick;
+}
+
+void make_contact_sample(const ContactState& s, ContactSample* out) noexcept {
+  // Slot a of the solver holds one node; slot_out[a] is that node's entry in `out` (-1: not yet listed).
+  std::array<std::int16_t, kMaxSlots> slot_out;
+  slot_out.fill(-1);
+  int n = 0;
+  for (int p = 0; p < s.num_points; ++p) {
+    const ContactPoint& pt = s.points[static_cast<std::size_t>(p)];
+    for (int i = 0; i < pt.num_nodes; ++i) {
+      const int a = pt.slot[i];
+      if (a < 0 || a >= kMaxSlots) continue;  // not allocated: the solver gave this point no force either
+      std::int16_t& e = slot_out[static_cast<std::size_t>(a)];
+      if (e < 0) {
+        e = static_cast<std::int16_t>(n);
+        out->node[n] = pt.node[i];
+        for (double& f : out->force_N[n]) f = 0;
+        ++n;
+      }
+      for (int j = 0; j < 3; ++j) out->force_N[e][j] += pt.w[i] * pt.force_N[j];
+    }
+  }
+  out->num_nodes = n;
 }
 
 }  // namespace tensorhap::rt

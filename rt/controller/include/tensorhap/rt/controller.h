@@ -63,7 +63,32 @@ struct TickSample {
   double passivity_energy_J = 0;
   double passivity_damping_Ns_per_m = 0;
   std::int32_t stage_ns[kNumStages] = {};
+  // The loop's view of this tick, for readers that want RT statistics per tick (tensorhap-bridge). step() does not
+  // know them (time is an input): the loop task (tensorhapd's HapticTask) fills them from rt::TickInfo before the
+  // push; they stay 0 under tests that call step() directly.
+  std::int64_t wake_jitter_ns = 0;      ///< wake - deadline of this tick
+  std::uint64_t overruns = 0;           ///< overrunning ticks so far (seen as the streak of the next tick)
+  std::uint64_t skipped_deadlines = 0;  ///< deadlines dropped so far (deadline index - tick index)
 };
+
+/// The contact set of one tick as plain data, so that a non-RT reader can compute the deformed surface from the
+/// bank without the solver's state: every stored node that carries force, with the force on it (the sum over the
+/// points that involve the node of w * force_N; scene frame, N, what the tools apply to the organ). Then
+/// u_k = sum_j C(k, node_j) force_j, the same as ContactSolver::displacement. It is too big for the per-tick ring
+/// (2.1 kB), so the daemon publishes it as a snapshot only, in a second telemetry segment (docs/bridge.md).
+struct ContactSample {
+  std::uint64_t tick = 0;
+  std::int32_t num_nodes = 0;
+  std::uint32_t bank_checksum = 0;  ///< CRC-32C of the bank the forces refer to (a reader with another bank refuses)
+  std::uint32_t node[kMaxSlots] = {};
+  double force_N[kMaxSlots][3] = {};
+};
+
+static_assert(sizeof(ContactSample) == 2144, "docs/bridge.md quotes the size copied per tick");
+
+/// Fills `out` from the contact solver's last step (tick and bank checksum are the caller's). Uses the points' slot
+/// indices to merge the forces per node, so it is O(points). RT-safe: noexcept, no allocation.
+void make_contact_sample(const ContactState& s, ContactSample* out) noexcept;
 
 /// Everything step() changes, preallocated.
 struct ControllerState {
@@ -77,6 +102,7 @@ struct ControllerState {
   bool started = false;
   std::array<ToolPose, kMaxTools> poses{};
   TickSample sample;
+  ContactSample contacts;  ///< this tick's contact set (step() fills it with the sample, at the end of the tick)
   std::array<LatencyHistogram, kNumStages> stage_hist{};
   // Peaks over the run, for the summary.
   double peak_force_N = 0;
