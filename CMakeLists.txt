@@ -38,6 +38,7 @@ add_subdirectory(drivers)
 add_subdirectory(msg)
 add_subdirectory(bridge)
 add_subdirectory(apps)
+add_subdirectory(viz)
 
 if(TENSORHAP_BUILD_TESTS)
   enable_testing()

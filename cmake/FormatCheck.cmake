@@ -1,7 +1,7 @@
 # ctest -L format: fails listing every C++ file clang-format would change.
 file(GLOB_RECURSE files ${SRC}/rt/*.h ${SRC}/rt/*.cc ${SRC}/offline/*.h ${SRC}/offline/*.cc ${SRC}/drivers/*.h
      ${SRC}/drivers/*.cc ${SRC}/tests/*.h ${SRC}/tests/*.cc ${SRC}/bridge/*.h ${SRC}/bridge/*.cc ${SRC}/apps/*.h
-     ${SRC}/apps/*.cc)
+     ${SRC}/apps/*.cc ${SRC}/viz/*.h ${SRC}/viz/*.cc)
 set(bad "")
 foreach(f IN LISTS files)
   execute_process(COMMAND ${CLANG_FORMAT} --dry-run -Werror --style=file ${f} RESULT_VARIABLE rc OUTPUT_QUIET ERROR_QUIET)
