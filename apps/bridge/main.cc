@@ -87,9 +87,14 @@ int run(int argc, char** argv) {
   bc.scene = scene_path.string();
   bc.bank_sha256 = sha256_file(bank_path);
   bc.period_s = 1.0 / cfg.realtime.rate_hz;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) bc.R_scene_device[i][j] = cfg.R_scene_device(i, j);
   for (const daemon::ToolConfig& t : tools.tools)
-    bc.tools.push_back(
-        {t.name, t.spec.shape == rt::ToolShape::kSphere ? "sphere" : "capsule", t.spec.radius_m, t.spec.length_m});
+    bc.tools.push_back({t.name,
+                        t.spec.shape == rt::ToolShape::kSphere ? "sphere" : "capsule",
+                        t.spec.radius_m,
+                        t.spec.length_m,
+                        {t.spec.axis.x(), t.spec.axis.y(), t.spec.axis.z()}});
   bc.draw_period_s = rate_hz > 0 ? 1.0 / rate_hz : 0.0;
   bc.load_period_s = load_period_s;
   lcm::LCM lcm(url);

@@ -185,6 +185,7 @@ void Bridge::publish_load() {
     ti.shape = t.shape;
     ti.radius_m = t.radius_m;
     ti.length_m = t.length_m;
+    for (int i = 0; i < 3; ++i) ti.axis[i] = t.axis[i];
     l.tools.push_back(ti);
   }
   publish(kLoadChannel, l, &stats_.load);
@@ -247,6 +248,8 @@ void Bridge::publish_draw() {
     d.x_device_m[i] = s.x_device_m[i];
     d.f_model_N[i] = s.f_model_N[i];
     d.f_out_N[i] = s.f_out_N[i];
+    d.f_out_scene_N[i] = 0;
+    for (int j = 0; j < 3; ++j) d.f_out_scene_N[i] += config_.R_scene_device[i][j] * s.f_out_N[j];
   }
   d.num_tools = static_cast<std::int32_t>(config_.tools.size());
   for (std::size_t t = 0; t < config_.tools.size(); ++t) {

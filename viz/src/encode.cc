@@ -73,7 +73,11 @@ std::optional<WireMessage> encode_load(const void* data, std::size_t size) {
   if (!decode(m, data, size) || m.num_tools < 0) return std::nullopt;
   json tools = json::array();
   for (const auto& t : m.tools)
-    tools.push_back({{"name", t.name}, {"shape", t.shape}, {"radius_m", t.radius_m}, {"length_m", t.length_m}});
+    tools.push_back({{"name", t.name},
+                     {"shape", t.shape},
+                     {"radius_m", t.radius_m},
+                     {"length_m", t.length_m},
+                     {"axis", vec3(t.axis)}});
   const json j = {{"type", "load"},
                   {"utime", m.utime},
                   {"generation", std::to_string(m.generation)},
@@ -175,6 +179,7 @@ std::optional<WireMessage> encode_draw(const void* data, std::size_t size, std::
       {"x_device_m", vec3(m.x_device_m)},
       {"f_model_N", vec3(m.f_model_N)},
       {"f_out_N", vec3(m.f_out_N)},
+      {"f_out_scene_N", vec3(m.f_out_scene_N)},
       {"tools", tools},
       {"contact_node", m.contact_node},
       {"contact_force_N", flat3(m.contact_force_N)},

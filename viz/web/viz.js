@@ -20,7 +20,7 @@ const probe = {
   render_ms: 0,   // running mean of renderer.render()'s duration
   plot_ms: 0,     // and of the force plot's
   last: null,     // {tick, utime, gw_utime, received_us, rendered_us, f_out_N, text: {mag, x, y, z}}
-  latency: [],    // the last 2000 rendered draws: {tick, utime, gw_utime, received_us, rendered_us}
+  latency: [],    // the last 2000 rendered draws: {tick, t_ns, utime, gw_utime, received_us, rendered_us}
 };
 window.tensorhapViz = probe;
 const nowUs = () => (performance.timeOrigin + performance.now()) * 1000;
@@ -110,10 +110,13 @@ function onLoad(m) {
   patches = new Map();
   for (const t of toolMeshes) { tools.remove(t); t.geometry.dispose(); }
   toolMeshes = m.tools.map((t) => {
+    // A capsule from its tip (the lower sphere centre) up its axis (scene frame, load_t.tools[].axis).
     const g = t.shape === 'capsule'
-      ? new THREE.CapsuleGeometry(t.radius_m, t.length_m, 6, 16).rotateX(Math.PI / 2).translate(0, 0, t.length_m / 2)
+      ? new THREE.CapsuleGeometry(t.radius_m, t.length_m, 6, 16).translate(0, t.length_m / 2, 0)
       : new THREE.SphereGeometry(t.radius_m, 24, 16);
     const mesh = new THREE.Mesh(g, toolMaterial);
+    if (t.shape === 'capsule' && t.axis)
+      mesh.quaternion.setFromUnitVectors(new THREE.Vector3(0, 1, 0), new THREE.Vector3(...t.axis).normalize());
     mesh.visible = false;
     tools.add(mesh);
     return mesh;
@@ -233,18 +236,15 @@ function applyDraw(d) {
   fault.hidden = !faultText;
   fault.textContent = faultText ? `FAULT: ${faultText}` : '';
 
-  // tools at their tips; the capsule's axis is not in draw_t: drawn upright (+z) from the tip
+  // tools at their tips (a capsule along its axis from the load)
   d.tools.forEach((t, i) => {
     const m = toolMeshes[i];
     if (!m) return;
     m.position.set(...t.tip_m);
     m.visible = true;
   });
-  // The arrow: the organ's reaction in the scene frame (-sum of the contact forces) scaled to |f_out_N|, the force
-  // rendered on the hand. f_out_N itself is in the device frame, whose rotation load_t does not carry.
-  const cf = d.contact_force_N;
-  const r = new THREE.Vector3();
-  for (let i = 0; i < cf.length; i += 3) r.sub(new THREE.Vector3(cf[i], cf[i + 1], cf[i + 2]));
+  // The arrow: the force rendered on the hand (after safety), in the scene frame (draw_t.f_out_scene_N).
+  const r = new THREE.Vector3(...(d.f_out_scene_N ?? [0, 0, 0]));
   if (d.tools.length && mag > 1e-4 && r.lengthSq() > 0) {
     // log scale: 1 mN is 4% of the organ's size, 10 N 36%
     const len = sceneSize_m * Math.min(0.36, Math.max(0.04, 0.04 + 0.08 * Math.log10(mag / 1e-3)));
@@ -333,7 +333,7 @@ function frame() {
       text: { mag: $('force-mag').textContent, x: $('force-x').textContent, y: $('force-y').textContent,
         z: $('force-z').textContent },
     };
-    probe.latency.push({ tick: draw.tick, utime: draw.utime, gw_utime: draw.gw_utime,
+    probe.latency.push({ tick: draw.tick, t_ns: draw.t_ns, utime: draw.utime, gw_utime: draw.gw_utime,
       received_us: draw.received_us, rendered_us });
     if (probe.latency.length > 2000) probe.latency.splice(0, probe.latency.length - 2000);
     rateWindow.push(performance.now());

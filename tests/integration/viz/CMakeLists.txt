@@ -48,3 +48,13 @@ if(NODE AND CHROMIUM)
 else()
   message(STATUS "viz_browser_test: needs node and chromium (scripts/setup installs them); not added")
 endif()
+
+# End to end, live: tensorhapd (sim rig, bundled liver) -> tensorhap-bridge -> udpm (private network namespace) ->
+# tensorhap-viz -> headless Chromium, checked against lcm-logger's recording of the same session; prints the latency
+# from the tick to the browser frame.
+find_program(LCM_LOGGER lcm-logger)
+if(NODE AND CHROMIUM AND LCM_LOGGER AND TARGET tensorhap-bridge)
+  add_test(NAME viz_e2e_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/viz_e2e_test.sh ${PROJECT_BINARY_DIR}
+                                     ${PROJECT_SOURCE_DIR})
+  set_tests_properties(viz_e2e_test PROPERTIES LABELS "integration;browser" TIMEOUT 180 SKIP_RETURN_CODE 77)
+endif()

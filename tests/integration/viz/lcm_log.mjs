@@ -3,7 +3,7 @@
 // lcm-logger's format: per event, big-endian: u32 sync 0xEDA1DA01, i64 event number, i64 timestamp (µs), u32
 // channel length, u32 data length, the channel, the data. draw_t's encoding (lcm-gen): an 8-byte fingerprint, then
 // its fields in order, big-endian: utime, generation (i64), load_seq (i32), tick, t_ns (i64), x_device_m[3],
-// f_model_N[3], f_out_N[3] (f64), ...
+// f_model_N[3], f_out_N[3], f_out_scene_N[3] (f64), ...
 import fs from 'node:fs';
 
 export function readDraws(file) {
@@ -16,6 +16,7 @@ export function readDraws(file) {
     const clen = b.readUInt32BE(off + 20), dlen = b.readUInt32BE(off + 24);
     const channel = b.toString('latin1', off + 28, off + 28 + clen);
     const d = off + 28 + clen;
+    if (d + dlen > b.length) break;  // a file still being written: its last event is not complete yet
     channels[channel] = (channels[channel] ?? 0) + 1;
     if (channel === 'TENSORHAP_DRAW') {
       const p = d + 8;
@@ -23,7 +24,9 @@ export function readDraws(file) {
       draws.set(tick, {
         utime: Number(b.readBigInt64BE(p)),
         generation: b.readBigInt64BE(p + 8).toString(),
+        t_ns: b.readBigInt64BE(p + 28).toString(),
         f_out_N: [0, 1, 2].map((k) => b.readDoubleBE(p + 36 + 48 + 8 * k)),
+        f_out_scene_N: [0, 1, 2].map((k) => b.readDoubleBE(p + 36 + 72 + 8 * k)),
       });
     }
     events++;

@@ -205,7 +205,7 @@ int main(int argc, char** argv) {
     load.num_triangles = static_cast<std::int32_t>(tris.size());
     load.num_patches = num_patches;
     load.num_tools = 1;
-    load.tools.push_back({"probe", "sphere", kToolRadius_m, 0.0});
+    load.tools.push_back({"probe", "sphere", kToolRadius_m, 0.0, {0.0, 0.0, 1.0}});
 
     const auto write_load = [&](std::int64_t utime) {
       load.utime = utime;
@@ -259,6 +259,7 @@ int main(int argc, char** argv) {
         d.x_device_m[k] = tip[k];
         d.f_model_N[k] = F * nrm[k];  // the organ pushes the probe back along its normal
         d.f_out_N[k] = f_hand * nrm[k];
+        d.f_out_scene_N[k] = d.f_out_N[k];  // this log's device frame is the scene frame
       }
       d.num_tools = 1;
       d.tip_m.push_back({tip[0], tip[1], tip[2]});

@@ -62,6 +62,7 @@ struct FakeDaemon {
       s.stage_ns[rt::kStageTotal] = 5000;
       s.wake_jitter_ns = 20'000;
       s.overruns = 3;
+      s.f_out_N[0] = 0.25;
       s.f_out_N[2] = 0.5;
       s.tip_scene_m[0][0] = 0.031;
       s.points[0] = 4;
@@ -105,7 +106,11 @@ TEST(BridgeLcm, RoundTripOverMemqAndReattach) {
   cfg.contacts_name = name + ".contacts";
   cfg.scene = "block.toml";
   cfg.bank_sha256 = "00ff";
-  cfg.tools = {{"probe", "sphere", 0.005, 0}};
+  cfg.tools = {{"probe", "capsule", 0.005, 0.04, {0.0, 0.6, 0.8}}};
+  // Device x is scene y, device y is scene -x (90 degrees about z): draw_t.f_out_scene_N = R f_out_N.
+  const double rz[3][3] = {{0, -1, 0}, {1, 0, 0}, {0, 0, 1}};
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) cfg.R_scene_device[i][j] = rz[i][j];
   cfg.draw_period_s = 0;  // a draw every step
   cfg.load_period_s = 100;
   cfg.patch_limits.max_triangles = 64;
@@ -133,6 +138,9 @@ TEST(BridgeLcm, RoundTripOverMemqAndReattach) {
   EXPECT_EQ(l.num_patches, static_cast<std::int32_t>(bridge.patches().size()));
   ASSERT_EQ(l.num_tools, 1);
   EXPECT_EQ(l.tools[0].name, "probe");
+  EXPECT_EQ(l.tools[0].shape, "capsule");
+  EXPECT_DOUBLE_EQ(l.tools[0].axis[1], 0.6);
+  EXPECT_DOUBLE_EQ(l.tools[0].axis[2], 0.8);
   // The rest surface: every patch once, positions from the bank, triangles in range.
   ASSERT_EQ(rx.rest.size(), bridge.patches().size());
   std::size_t tris = 0;
@@ -155,6 +163,9 @@ TEST(BridgeLcm, RoundTripOverMemqAndReattach) {
   EXPECT_EQ(d.tick, 499);
   EXPECT_EQ(d.generation, static_cast<std::int64_t>(gen1));
   EXPECT_DOUBLE_EQ(d.f_out_N[2], 0.5);
+  EXPECT_DOUBLE_EQ(d.f_out_scene_N[0], 0.0);  // the device's x force is the scene's y
+  EXPECT_DOUBLE_EQ(d.f_out_scene_N[1], 0.25);
+  EXPECT_DOUBLE_EQ(d.f_out_scene_N[2], 0.5);
   EXPECT_EQ(d.tool_points[0], 4);
   EXPECT_EQ(d.num_contacts, cs.num_nodes);
   EXPECT_EQ(d.contact_node[0], static_cast<std::int32_t>(cs.node[0]));

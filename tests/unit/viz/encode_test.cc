@@ -39,6 +39,7 @@ TEST(Encode, DrawIsJsonWithEveryFieldAndExactIds) {
   EXPECT_EQ(j["gw_utime"], 123456);
   EXPECT_EQ(j["replay"], false);
   EXPECT_EQ(j["f_out_N"], json::array({0.25, -1.5, 2.0}));
+  EXPECT_EQ(j["f_out_scene_N"], json::array({1.5, 0.25, 2.0}));
   EXPECT_EQ(j["tools"][0]["tip_m"], json::array({0.01, 0.02, 0.03}));
   EXPECT_EQ(j["tools"][0]["points"], 2);
   EXPECT_EQ(j["contact_node"], json::array({4, 9}));
@@ -59,6 +60,7 @@ TEST(Encode, LoadCarriesTheToolsAndTheKey) {
   EXPECT_EQ(j["num_patches"], 2);
   EXPECT_EQ(j["tools"][0]["shape"], "sphere");
   EXPECT_DOUBLE_EQ(j["tools"][0]["radius_m"].get<double>(), 0.005);
+  EXPECT_EQ(j["tools"][0]["axis"], json::array({0.0, 0.0, 1.0}));
   EXPECT_EQ(w->generation, "5");
   EXPECT_EQ(w->load_seq, 2);
 }

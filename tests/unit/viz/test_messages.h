@@ -32,7 +32,7 @@ inline tensorhap::load_t load(std::int64_t generation, std::int32_t seq, int pat
   m.num_triangles = patches;
   m.num_patches = patches;
   m.num_tools = 1;
-  m.tools.push_back({"probe", "sphere", 0.005, 0.0});
+  m.tools.push_back({"probe", "sphere", 0.005, 0.0, {0.0, 0.0, 1.0}});
   return m;
 }
 
@@ -72,6 +72,9 @@ inline tensorhap::draw_t draw(std::int64_t generation, std::int32_t seq, std::in
   m.f_out_N[0] = 0.25;
   m.f_out_N[1] = -1.5;
   m.f_out_N[2] = 2.0;
+  m.f_out_scene_N[0] = 1.5;
+  m.f_out_scene_N[1] = 0.25;
+  m.f_out_scene_N[2] = 2.0;
   m.num_tools = 1;
   m.tip_m = {{0.01, 0.02, 0.03}};
   m.indentation_m = {0.004};

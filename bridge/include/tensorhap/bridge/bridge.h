@@ -32,6 +32,7 @@ struct ToolInfo {
   std::string shape;  ///< "sphere" or "capsule"
   double radius_m = 0;
   double length_m = 0;
+  double axis[3] = {0, 0, 1};  ///< capsule: unit direction from the tip up the shaft, scene frame
 };
 
 struct BridgeConfig {
@@ -40,6 +41,8 @@ struct BridgeConfig {
   std::string scene;        ///< for load_t.scene
   std::string bank_sha256;  ///< for load_t.bank_sha256
   double period_s = 1e-3;   ///< the loop period
+  /// Scene frame from device frame (the rig's [device.mount] rotation), for draw_t.f_out_scene_N. Row-major.
+  double R_scene_device[3][3] = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
   std::vector<ToolInfo> tools;
   double draw_period_s = 1.0 / 60;  ///< 0: a draw every step() (flat out)
   double load_period_s = 2.0;
