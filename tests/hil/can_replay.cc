@@ -171,14 +171,8 @@ int run(int argc, char** argv) {
   const daemon::SceneTools scene_tools = daemon::load_scene_tools(scene_path);
   const bank::Bank bank = bank::Bank::open(bank_path, /*populate=*/false);
   const rt::ContactModel model(bank);
-  std::vector<rt::ToolSpec> specs;
-  rt::ControllerConfig cc;
-  cc.R_scene_device = cfg.R_scene_device;
-  cc.t_scene_device_m = cfg.t_scene_device_m;
-  for (std::size_t i = 0; i < scene_tools.tools.size(); ++i) {
-    specs.push_back(scene_tools.tools[i].spec);
-    cc.mounts[i] = scene_tools.tools[i].mount;
-  }
+  const std::vector<rt::ToolSpec> specs = daemon::tool_specs(scene_tools);
+  const rt::ControllerConfig cc = daemon::controller_config(cfg, scene_tools);
   const rt::ContactSolver solver(model, cfg.contact, specs);
   const std::unique_ptr<rt::Device> device = rt::make_device(cfg.device);
   auto transport_owner = std::make_unique<ReplayTransport>();
