@@ -21,6 +21,7 @@ const probe = {
   plot_ms: 0,     // and of the force plot's
   last: null,     // {tick, utime, gw_utime, received_us, rendered_us, f_out_N, text: {mag, x, y, z}}
   latency: [],    // the last 2000 rendered draws: {tick, t_ns, utime, gw_utime, received_us, rendered_us}
+  colours: null,  // the vertices' share in the map's cool (< 0.25 of the scale) and warm (> 0.75) ends: {cool, warm, n, scale_m}
 };
 window.tensorhapViz = probe;
 const nowUs = () => (performance.timeOrigin + performance.now()) * 1000;
@@ -179,18 +180,24 @@ function applyDisplacements() {
   // A scale that only steps in 1-2-5 increments, so colours do not flicker with every small change.
   colorScale_m = niceCeil(Math.max(maxDisp, 0.5e-3));
   $('legend-max').textContent = `${(colorScale_m * 1e3).toPrecision(2)} mm`;
+  let cool = 0, warm = 0, n = 0;
   for (const p of patches.values()) {
     const pos = p.mesh.geometry.attributes.position, col = p.mesh.geometry.attributes.color;
     const d = p.disp;
     for (let i = 0; i < p.rest.length; i += 3) {
       const dx = d ? d[i] : 0, dy = d ? d[i + 1] : 0, dz = d ? d[i + 2] : 0;
       pos.array[i] = p.rest[i] + dx; pos.array[i + 1] = p.rest[i + 1] + dy; pos.array[i + 2] = p.rest[i + 2] + dz;
-      colormap(Math.hypot(dx, dy, dz) / colorScale_m, col.array, i);
+      const v = Math.hypot(dx, dy, dz) / colorScale_m;
+      colormap(v, col.array, i);
+      n++;
+      if (v < 0.25) cool++;
+      else if (v > 0.75) warm++;
     }
     pos.needsUpdate = true;
     col.needsUpdate = true;
     p.mesh.geometry.computeVertexNormals();
   }
+  probe.colours = { cool: cool / Math.max(1, n), warm: warm / Math.max(1, n), n, scale_m: colorScale_m };
 }
 
 function niceCeil(v) {

@@ -30,7 +30,7 @@ export const analyseCanvas = () => {
   }
   const n = px.length / 4;
   return { width: c.width, height: c.height, organ: organ / n, warm: warm / n, cool: cool / n,
-    background: background / n, png: c.toDataURL('image/png') };
+    background: background / n, colours: window.tensorhapViz.colours, png: c.toDataURL('image/png') };
 };
 
 export const readPage = () => {

@@ -44,10 +44,12 @@ try {
   page.on('pageerror', (e) => pageErrors.push(String(e)));
   page.on('console', (m) => { if (m.type() === 'error') pageErrors.push(m.text()); });
   await page.goto(opt.url);
-  // The press: a rendered draw with a live device and more than 30 mN on the hand (the demo reaches ~0.1 N).
+  // The press: a rendered draw with a live device, more than 30 mN on the hand (the demo reaches ~0.1 N) and a dent
+  // that reaches the warm end of the colour map (vertices above 3/4 of its scale).
   await page.waitForFunction(() => {
     const v = window.tensorhapViz;
-    return v && v.load && v.patches === v.load.num_patches && v.last && v.last.magnitude_N > 0.03;
+    return v && v.load && v.patches === v.load.num_patches && v.last && v.last.magnitude_N > 0.03 && v.colours &&
+      v.colours.warm > 0;
   }, null, { timeout: 30000 });
   const fromUs = Date.now() * 1000;
   s = await page.evaluate(readPage);
@@ -57,8 +59,15 @@ try {
   // that is not background (the organ and the tool), and the dent's warm colours apart.
   check(px.background < 0.85 && px.background > 0.2, `canvas shows the organ: ${(100 * (1 - px.background)).toFixed(1)}% ` +
     `of the view is not background (${(100 * px.organ).toFixed(1)}% saturated map colours)`);
-  check(px.warm > 0.0002 && px.cool > 0.02, `coloured by displacement: ${(100 * px.warm).toFixed(2)}% warm ` +
-    `(indented), ${(100 * px.cool).toFixed(1)}% cool (at rest)`);
+  // How much of each end of the map there is depends on the moment: the organ hangs on springs and moves as a whole,
+  // so a deep press can leave little of it near zero. The page reports, for the frame it rendered, the share of
+  // vertices in the cool (< 1/4 of the scale) and warm (> 3/4) ends; each end the data has must be on the canvas.
+  const c = px.colours;
+  check(c && c.warm > 0 && px.warm > 0.0002 && (c.cool < 0.1 || px.cool > 0.002),
+    `coloured by displacement: ${(100 * px.warm).toFixed(2)}% of the view warm (indented), ${(100 * px.cool).toFixed(2)}% ` +
+    `cool (at rest); the frame's vertices: ${c ? (100 * c.warm).toFixed(1) : '-'}% warm, ` +
+    `${c ? (100 * c.cool).toFixed(1) : '-'}% cool (scale ${c ? (c.scale_m * 1e3).toPrecision(2) : '-'} mm)` +
+    (c && c.cool < 0.1 ? '; the cool end is not checked: under 10% of the vertices are in it' : ''));
 
   // (c) latency over 2 s of the live session
   await sleep(2000);
