@@ -211,7 +211,9 @@ int run(int argc, char** argv) {
     for (const std::string& w : cfg.can.master.warnings()) std::printf("tensorhapd: warning: %s\n", w.c_str());
     if (!check_only) rig_owner = std::make_unique<can::CanRig>(cfg.can, can::make_socketcan_transport(cfg.can));
   } else {
-    rig_owner = std::make_unique<drivers::SimRig>(*device, cfg.sim);
+    drivers::SimRigConfig sim = cfg.sim;
+    sim.clock_from_first_read = true;  // the script starts at the loop's first tick, after its real-time set-up
+    rig_owner = std::make_unique<drivers::SimRig>(*device, std::move(sim));
   }
   if (check_only) {
     std::printf("tensorhapd: config, scene tools and bank are valid (rig %s)\n", cfg.rig_kind.c_str());

@@ -96,6 +96,7 @@ SimRig::SimRig(std::unique_ptr<const rt::Device> device, SimRigConfig config) : 
 
 void SimRig::start(std::int64_t t_ns) {
   started_ = true;
+  origin_pending_ = config_.clock_from_first_read;
   t_start_ns_ = t_ns;
   steps_ = 0;
   q_ = config_.q0;
@@ -161,6 +162,10 @@ bool SimRig::read(std::int64_t t_ns, rt::RigState* state) noexcept {
     state->ok = false;
     state->enable = false;
     return false;
+  }
+  if (origin_pending_) {
+    origin_pending_ = false;
+    t_start_ns_ = t_ns;
   }
   while (t_start_ns_ + (steps_ + 1) * dt_ns_ <= t_ns) substep();
   const double t = time_s();

@@ -117,6 +117,32 @@ TEST(Timing, SampleTimeIsTheLastSubstepAndNeverGoesBack) {
   EXPECT_EQ(s.t_ns, kT0 + 1'200'000);
 }
 
+TEST(Timing, ClockFromFirstReadStartsTheScriptAtTheFirstTick) {
+  // tensorhapd's set-up: start() well before the loop's first tick (mlock, SCHED_FIFO). The script (here the
+  // dead-man, pressed 0.1 s .. 0.3 s) counts from the first read, not from start().
+  SimRigConfig c = default_sim_config(DeviceKind::kGantry);
+  c.enable_held = {{0.1, 0.3}};
+  c.clock_from_first_read = true;
+  auto rig = make_rig(DeviceKind::kGantry, c);   // start(kT0)
+  const std::int64_t first = kT0 + 700'000'000;  // 0.7 s later: past the whole press on start()'s clock
+  rt::RigState s;
+  rig->read(first, &s);
+  EXPECT_EQ(s.t_ns, first);
+  EXPECT_EQ(rig->time_s(), 0.0);
+  EXPECT_FALSE(s.enable);
+  rig->read(first + 150'000'000, &s);
+  EXPECT_TRUE(s.enable);  // 0.15 s after the first tick: pressed
+  EXPECT_NEAR(rig->time_s(), 0.15, 1e-12);
+  rig->read(first + 350'000'000, &s);
+  EXPECT_FALSE(s.enable);
+  // A restart picks a new origin at its own first read.
+  rig->start(first + 400'000'000);
+  rig->read(first + 900'000'000, &s);
+  EXPECT_EQ(rig->time_s(), 0.0);
+  rig->read(first + 1'000'000'000, &s);
+  EXPECT_TRUE(s.enable);
+}
+
 TEST(DeadMan, ScheduleShowsUpInEnable) {
   SimRigConfig c = default_sim_config(DeviceKind::kGantry);
   c.enable_held = {{0.1, 0.3}, {0.5, INFINITY}};

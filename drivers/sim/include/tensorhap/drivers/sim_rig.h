@@ -55,6 +55,11 @@ struct SimRigConfig {
   std::vector<HandWaypoint> hand_waypoints;
   /// The dead-man / enable input is held inside these intervals. Default: throughout. Empty: never.
   std::vector<TimeInterval> enable_held = {TimeInterval{}};
+
+  /// Where the rig's clock (the hand script, the dead-man, the fault times) starts: at start()'s t_ns (false), or at
+  /// the first read() after start() (true). tensorhapd sets true: the loop's first tick comes after its real-time
+  /// set-up (memory locking can take hundreds of ms), which must not eat into the script.
+  bool clock_from_first_read = false;
 };
 
 /// Where the energy went since start() (J). Balance: kinetic - initial_kinetic
@@ -87,7 +92,8 @@ class SimRig final : public rt::Rig {
   /// Owns the device.
   SimRig(std::unique_ptr<const rt::Device> device, SimRigConfig config);
 
-  /// Resets the state to q0/qd0, the clock to t_ns, the ledger and counters; keeps injected faults.
+  /// Resets the state to q0/qd0, the clock to t_ns (or to the first read(): clock_from_first_read), the ledger and
+  /// counters; keeps injected faults.
   void start(std::int64_t t_ns) override;
   /// RT-safe. Advances the physics in fixed substeps up to the last substep boundary <= t_ns (zero-order hold on
   /// the last written torques; time going backwards advances nothing), then fills `state`: t_ns of that boundary,
@@ -143,6 +149,7 @@ class SimRig final : public rt::Rig {
 
   // State (reset by start()).
   bool started_ = false;
+  bool origin_pending_ = false;  ///< clock_from_first_read and no read() since start()
   std::int64_t t_start_ns_ = 0;
   std::int64_t steps_ = 0;
   rt::Vec3 q_ = rt::Vec3::Zero();
