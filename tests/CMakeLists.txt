@@ -20,6 +20,7 @@ endfunction()
 
 add_subdirectory(unit)
 add_subdirectory(fuzz)
+add_subdirectory(extremes)
 if(TENSORHAP_BUILD_BENCH)
   add_subdirectory(bench)
 endif()

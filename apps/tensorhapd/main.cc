@@ -292,10 +292,11 @@ int run(int argc, char** argv) {
   for (int s = 0; s < rt::kNumStages; ++s) row(rt::stage_name(s), pct(state->stage_hist[static_cast<std::size_t>(s)]));
   std::snprintf(line, sizeof line,
                 "  contact: up to %d points; cap reached in %llu ticks, not converged in %llu, ill-conditioned in "
-                "%llu\n",
+                "%llu, beyond the linear regime (a point moved more than an element size) in %llu\n",
                 state->peak_points, static_cast<unsigned long long>(state->cap_ticks),
                 static_cast<unsigned long long>(state->not_converged_ticks),
-                static_cast<unsigned long long>(state->ill_conditioned_ticks));
+                static_cast<unsigned long long>(state->ill_conditioned_ticks),
+                static_cast<unsigned long long>(state->outside_linear_ticks));
   text << line;
   std::snprintf(line, sizeof line, "  peak force %.3f N; passivity dissipated %.4f J\n", state->peak_force_N,
                 state->safety.stats().pc_dissipated_J);
@@ -329,9 +330,9 @@ int run(int argc, char** argv) {
     jp(rt::stage_name(s), pct(state->stage_hist[static_cast<std::size_t>(s)]));
   }
   js << ",\n  \"peak_points\": " << state->peak_points << ", \"cap_ticks\": " << state->cap_ticks
-     << ", \"peak_force_N\": " << state->peak_force_N << ",\n  \"faults\": \"" << fault_names(state->safety.faults())
-     << "\", \"rig\": \"" << rig_report << "\", \"trace\": \"" << (out_dir / "trace.csv").string()
-     << "\", \"trace_rows\": " << traced << "\n}\n";
+     << ", \"outside_linear_ticks\": " << state->outside_linear_ticks << ", \"peak_force_N\": " << state->peak_force_N
+     << ",\n  \"faults\": \"" << fault_names(state->safety.faults()) << "\", \"rig\": \"" << rig_report
+     << "\", \"trace\": \"" << (out_dir / "trace.csv").string() << "\", \"trace_rows\": " << traced << "\n}\n";
   js.close();
   fs::rename(out_dir / "summary.json.tmp", out_dir / "summary.json");
   std::printf("  summary: %s\n", (out_dir / "summary.json").c_str());

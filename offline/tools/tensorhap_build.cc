@@ -132,7 +132,8 @@ int cmd_build(const std::string& scene_path, std::string out, const std::vector<
   if (r.blocks_restored)
     std::printf("  symmetry     %llu candidate-pair blocks kept from their transposes (C_kn = C_nk^T)\n",
                 static_cast<unsigned long long>(r.blocks_restored));
-  std::printf("  factor       %llu non-zeros in L\n", static_cast<unsigned long long>(r.factor_nnz));
+  std::printf("  factor       %llu non-zeros in L, rcond estimate %.3g (CHOLMOD; docs/extremes.md)\n",
+              static_cast<unsigned long long>(r.factor_nnz), r.rcond);
   std::printf(
       "  time         model %.3f s, assembly %.3f s, factorization %.3f s, solves %.3f s "
       "(CHOLMOD %.2f s + blocks/pruning %.2f s thread time, %d threads), error report %.3f s, write %.3f s; "
@@ -330,6 +331,7 @@ int cmd_query(const std::string& path, const std::vector<std::uint32_t>& nodes, 
   }
   const bool want_disp = show_all || !show.empty();
   const builder::Response r = builder::bank_response(ref, s, want_disp);
+  for (const auto& w : r.warnings) std::fprintf(stderr, "%s: warning: %s\n", path.c_str(), w.c_str());
   Eigen::Vector3d total = Eigen::Vector3d::Zero();
   for (const auto& f : r.force_n) total += f;
   auto vec = [](const Eigen::Vector3d& v) { return "[" + num(v.x()) + ", " + num(v.y()) + ", " + num(v.z()) + "]"; };

@@ -169,8 +169,10 @@ BuildResult build_bank(const scene::Model& model, const BuildOptions& opt) {
   }
   res.timing.factor_s = seconds_since(t0);
   res.factor_nnz = factor.factor_nnz();
-  say("factored K (supernodal LL^T): " + std::to_string(res.factor_nnz) + " non-zeros in L, rcond estimate " +
-      std::to_string(factor.rcond()));
+  res.rcond = factor.rcond();
+  char rc[32];  // %g: std::to_string's fixed notation shows every rcond below 1e-6 as 0.000000
+  std::snprintf(rc, sizeof rc, "%.3g", res.rcond);
+  say("factored K (supernodal LL^T): " + std::to_string(res.factor_nnz) + " non-zeros in L, rcond estimate " + rc);
 
   // 3. Sampled contacts for the error report: their candidates keep their full columns.
   res.samples = sample_contacts(model, sc.check_samples, sc.check_seed);
@@ -396,7 +398,8 @@ std::string provenance_json(const scene::Model& model, const BuildResult& r) {
     << (s.store_all_nodes ? "all" : "surface") << "\"},\n";
   o << "  \"counts\": {\"dofs\": " << model.num_dofs << ", \"candidates\": " << model.candidates.size()
     << ", \"stored\": " << model.stored.size() << ", \"blocks\": " << r.data.block_node.size()
-    << ", \"blocks_unpruned\": " << r.data.num_blocks_unpruned << ", \"factor_nnz\": " << r.factor_nnz << "},\n";
+    << ", \"blocks_unpruned\": " << r.data.num_blocks_unpruned << ", \"factor_nnz\": " << r.factor_nnz
+    << ", \"factor_rcond\": " << r.rcond << "},\n";
   o << "  \"pruning_error\": {\"samples\": " << r.error.samples << ", \"disp_max\": " << r.error.disp_max
     << ", \"disp_rms\": " << r.error.disp_rms << ", \"disp_rms_worst\": " << r.error.disp_rms_worst
     << ", \"disp_l2\": " << r.error.disp_l2 << ", \"force_max\": " << r.error.force_max

@@ -4,6 +4,7 @@
 #include <Eigen/SparseCholesky>
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 
 #include "tensorhap/util/error.h"
 
@@ -15,6 +16,7 @@ BankRef BankRef::of(const bank::BankData& d) {
   r.candidates = d.candidates;
   r.block_node = d.block_node;
   r.blocks_f64 = d.blocks;
+  r.triangles = d.triangles;
   return r;
 }
 
@@ -25,6 +27,7 @@ BankRef BankRef::of(const bank::Bank& b) {
   r.block_node = b.block_node();
   r.blocks_f64 = b.blocks_f64();
   r.blocks_f32 = b.blocks_f32();
+  r.triangles = b.triangles();
   return r;
 }
 
@@ -58,8 +61,57 @@ std::int64_t BankRef::candidate_of_mesh_node(std::uint32_t mesh_node) const {
   return it->candidate;
 }
 
+double local_edge_m(const BankRef& bank, std::uint32_t k) {
+  double h = 0;
+  for (const auto& t : bank.triangles)
+    for (int a = 0; a < 3; ++a) {
+      if (t.v[a] != k) continue;
+      for (int b = 1; b < 3; ++b) {
+        const auto& p = bank.nodes[k].position;
+        const auto& q = bank.nodes[t.v[(a + b) % 3]].position;
+        const double e =
+            std::sqrt((p[0] - q[0]) * (p[0] - q[0]) + (p[1] - q[1]) * (p[1] - q[1]) + (p[2] - q[2]) * (p[2] - q[2]));
+        if (e > 0 && (h == 0 || e < h)) h = e;
+      }
+    }
+  return h;
+}
+
+std::vector<std::string> linear_regime_warnings(const BankRef& bank, const ContactSet& s) {
+  std::vector<std::string> out;
+  auto mm = [](double m) {
+    char b[32];
+    if (m >= 1) {
+      std::snprintf(b, sizeof b, "%.3g m", m);
+    } else {
+      std::snprintf(b, sizeof b, "%.3g mm", m * 1e3);
+    }
+    return std::string(b);
+  };
+  for (std::size_t i = 0; i < s.nodes.size(); ++i) {
+    const std::int64_t c = bank.candidate_of_mesh_node(s.nodes[i]);
+    if (c < 0) throw InputError("node " + std::to_string(s.nodes[i]) + " is not a contact candidate of this bank");
+    const std::uint32_t k = bank.candidates[static_cast<std::size_t>(c)].stored_index;
+    const double h = local_edge_m(bank, k), d = s.disp_m[i].norm();
+    if (!(h > 0) || !(d > kLinearDispLimit * h)) continue;
+    char ratio[32];
+    std::snprintf(ratio, sizeof ratio, "%.3g", d / h);
+    out.push_back("node " + std::to_string(s.nodes[i]) + ": imposed displacement " + mm(d) + " is " + ratio +
+                  " x the local element size " + mm(h) +
+                  ": outside the linear (small-strain) regime the bank models (elements around it can turn inside "
+                  "out); the response is linear in the displacement and not physical there");
+  }
+  return out;
+}
+
 Response bank_response(const BankRef& bank, const ContactSet& s, bool want_disp) {
   const std::size_t n = s.nodes.size();
+  // The same node twice makes C_SS exactly singular (two identical block rows): no answer exists, refuse it by name.
+  std::vector<std::uint32_t> sorted = s.nodes;
+  std::sort(sorted.begin(), sorted.end());
+  if (const auto dup = std::adjacent_find(sorted.begin(), sorted.end()); dup != sorted.end())
+    throw InputError("node " + std::to_string(*dup) +
+                     " is given twice in the contact set: one node takes one imposed displacement");
   std::vector<std::uint32_t> cand(n);
   for (std::size_t i = 0; i < n; ++i) {
     const std::int64_t c = bank.candidate_of_mesh_node(s.nodes[i]);
@@ -78,6 +130,7 @@ Response bank_response(const BankRef& bank, const ContactSet& s, bool want_disp)
   const Eigen::MatrixXd sym = 0.5 * (css + css.transpose());
   const Eigen::VectorXd f = sym.ldlt().solve(d);
   Response r;
+  r.warnings = linear_regime_warnings(bank, s);
   r.force_n.resize(n);
   for (std::size_t i = 0; i < n; ++i) r.force_n[i] = f.segment<3>(static_cast<Eigen::Index>(3 * i));
   if (want_disp) {

@@ -13,6 +13,9 @@
 namespace tensorhap::scene {
 namespace {
 
+constexpr double kLockingPoisson =
+    0.49;  // docs/extremes.md: from here P1 locking costs more than 2x the nu = 0.3 error
+
 std::string fmt_vec(const Eigen::Vector3d& v) {
   std::ostringstream s;
   s.precision(3);
@@ -77,6 +80,19 @@ void set_material(Model& m) {
       throw InputError(mat.per_tag[k].where + ": material.tag " + std::to_string(mat.per_tag[k].tag) +
                        " matches no element of " + m.mesh.source);
   m.youngs_ref_pa = vol > 0 ? vol_e / vol : mat.youngs_pa;
+  // Linear (P1) tets lock as nu -> 0.5: the volumetric constraint leaves them too few modes, so the bank comes out
+  // too stiff (measured on the cantilever in docs/extremes.md). Not an error: the answer is finite, only stiffer.
+  double nu_max = -1;
+  for (std::size_t k = 0; k < mat.per_tag.size(); ++k) nu_max = std::max(nu_max, mat.per_tag[k].poisson);
+  for (std::size_t i = 0; i < nn; ++i)
+    if (m.check.orphan.size() != nn || !m.check.orphan[i]) nu_max = std::max(nu_max, m.node_poisson[i]);
+  if (nu_max >= kLockingPoisson) {
+    std::ostringstream w;
+    w << m.scene.path.string() << ": poisson " << nu_max << " >= " << kLockingPoisson
+      << ": linear (P1) tets lock near incompressibility, so this bank is stiffer than the material (see the "
+         "cantilever in docs/extremes.md); nu <= 0.45 locks far less";
+    m.warnings.push_back(w.str());
+  }
 }
 
 }  // namespace

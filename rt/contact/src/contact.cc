@@ -907,7 +907,10 @@ class Step {
       for (int r = 0; r < m; ++r) trace += w[static_cast<std::ptrdiff_t>(r) * kLd + r];
       eps_ = cfg_.regularization * trace / std::max(1, m);
     }
-    for (int r = first_row; r < m; ++r) w[static_cast<std::ptrdiff_t>(r) * kLd + r] += eps_;
+    for (int r = first_row; r < m; ++r) {
+      w[static_cast<std::ptrdiff_t>(r) * kLd + r] += eps_;
+      s_->row_ratio[static_cast<std::size_t>(r)] = w[static_cast<std::ptrdiff_t>(r) * kLd + r];  // diagonal, for now
+    }
     for (int r = 0; r < m; ++r) s_->lambda[static_cast<std::size_t>(r)] = s_->rhs[static_cast<std::size_t>(r)];
     double ratio = 1;
     const bool ok = symmetric ? detail::cholesky_factor_from(w, m, kLd, first_row, &ratio)
@@ -916,6 +919,14 @@ class Step {
     s_->reused_rows += first_row;
     s_->factored_rows += m - first_row;
     if (!ok) return false;
+    if (symmetric) {  // the whole factor's ratio, reused rows included (their row_ratio is from when they were made)
+      for (int r = first_row; r < m; ++r) {
+        const double l = w[static_cast<std::ptrdiff_t>(r) * kLd + r];
+        double& rr = s_->row_ratio[static_cast<std::size_t>(r)];
+        rr = rr > 0 ? l * l / rr : 1;
+      }
+      for (int r = 0; r < m; ++r) ratio = std::min(ratio, s_->row_ratio[static_cast<std::size_t>(r)]);
+    }
     s_->min_pivot_ratio = std::min(s_->min_pivot_ratio, ratio);
     if (ratio < 1e-8) s_->status |= kIllConditioned;
     if (symmetric)
@@ -990,6 +1001,10 @@ class Step {
       for (int i = 0; i < pt.num_nodes; ++i)
         u += pt.w[i] * s_->near_disp[static_cast<std::size_t>(s_->node_near[pt.node[i]])];
       pt.disp_m = u;
+      double h = 0;  // the point's local element size: the smallest of its nodes'
+      for (int i = 0; i < pt.num_nodes; ++i)
+        if (const double e = m_.local_edge_m(pt.node[i]); pt.w[i] > 0 && e > 0 && (h == 0 || e < h)) h = e;
+      if (h > 0 && u.norm() > kLinearDispLimit * h) s_->status |= kOutsideLinear;
       ToolResult& tr = s_->tools[static_cast<std::size_t>(pt.tool)];
       tr.force_N -= pt.force_N;
       ++tr.num_points;

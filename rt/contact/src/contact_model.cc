@@ -24,6 +24,7 @@ ContactModel::ContactModel(const bank::Bank& bank) : bank_(bank) {
   tri_normal_.resize(tris.size());
   tri_center_.resize(tris.size());
   tri_radius_.resize(tris.size());
+  local_edge_.assign(nodes.size(), 0.0);
   for (std::size_t t = 0; t < tris.size(); ++t) {
     const Eigen::Vector3d& a = rest_[tris[t].v[0]];
     const Eigen::Vector3d& b = rest_[tris[t].v[1]];
@@ -33,6 +34,12 @@ ContactModel::ContactModel(const bank::Bank& bank) : bank_(bank) {
     tri_normal_[t] = len > 0 ? Eigen::Vector3d(n / len) : Eigen::Vector3d::Zero();
     tri_center_[t] = (a + b + c) / 3;
     tri_radius_[t] = std::max({(a - tri_center_[t]).norm(), (b - tri_center_[t]).norm(), (c - tri_center_[t]).norm()});
+    for (int i = 0; i < 3; ++i) {
+      const std::uint32_t v = tris[t].v[i], w = tris[t].v[(i + 1) % 3];
+      const double e = (rest_[v] - rest_[w]).norm();
+      for (std::uint32_t x : {v, w})
+        if (e > 0 && (local_edge_[x] == 0 || e < local_edge_[x])) local_edge_[x] = e;
+    }
   }
 }
 

@@ -147,6 +147,7 @@ void Controller::step(std::int64_t t_ns, bool overrun_fault, ControllerState* s)
   if (s->contact.status & kCapReached) ++s->cap_ticks;
   if (s->contact.status & kNotConverged) ++s->not_converged_ticks;
   if (s->contact.status & kIllConditioned) ++s->ill_conditioned_ticks;
+  if (s->contact.status & kOutsideLinear) ++s->outside_linear_ticks;
   s->last_t_ns = t_ns;
   s->started = true;
   ++s->tick;

@@ -49,6 +49,10 @@ struct BuildResult {
   Timing timing;
   PruningError error;
   std::uint64_t factor_nnz = 0;
+  /// CHOLMOD's reciprocal condition estimate of K, (min diag L / max diag L)^2: cheap and only an estimate (it can
+  /// be orders of magnitude optimistic), but it falls with the conditioning of K (nu -> 0.5, stiffness contrast,
+  /// stiff springs). 1e-16 means no digit of a double is left.
+  double rcond = 0;
   std::uint64_t bytes_unpruned = 0;   ///< block storage before pruning (at the chosen precision)
   std::uint64_t bytes_pruned = 0;     ///< block storage kept
   std::uint64_t blocks_restored = 0;  ///< candidate-candidate blocks kept by the symmetric closure (C_kn = C_nk^T)

@@ -6,6 +6,7 @@
 #include <Eigen/SparseCore>
 #include <cstdint>
 #include <span>
+#include <string>
 #include <vector>
 
 #include "tensorhap/bank/bank.h"
@@ -24,6 +25,9 @@ struct ContactSet {
 struct Response {
   std::vector<Eigen::Vector3d> force_n;
   std::vector<Eigen::Vector3d> disp_m;
+  /// One line per contact node whose imposed displacement is outside the linear (small-strain) regime the bank
+  /// models (see linear_regime_warnings); empty when all are inside it. The response is still computed.
+  std::vector<std::string> warnings;
 };
 
 /// A read-only view of bank contents, from the in-memory BankData or from a mapped Bank.
@@ -33,6 +37,7 @@ struct BankRef {
   std::span<const std::uint32_t> block_node;
   std::span<const double> blocks_f64;
   std::span<const float> blocks_f32;
+  std::span<const bank::Triangle> triangles;  ///< the surface (stored indices): local element sizes for warnings
   static BankRef of(const bank::BankData& d);
   static BankRef of(const bank::Bank& b);
   void block(std::uint64_t b, double out[9]) const;
@@ -43,8 +48,23 @@ struct BankRef {
 };
 
 /// Exact multi-contact response from the bank: solves the dense system C_SS f = d (never a sum of single-node
-/// responses), then u_k = sum_j C_kj f_j. Throws InputError if a node is not a candidate.
+/// responses), then u_k = sum_j C_kj f_j. Throws InputError if a node is not a candidate or appears twice. Fills
+/// Response::warnings from linear_regime_warnings.
 Response bank_response(const BankRef& bank, const ContactSet& s, bool want_disp);
+
+/// An imposed displacement larger than this many local element sizes h (the shortest surface edge at the node) is
+/// outside the linear regime the bank models: at |d| ~ h the elements around the node can turn inside out under the
+/// displacement field, which linear (small-strain) elasticity does not see. The answer stays finite and linear in d,
+/// but it no longer describes the tissue. The run-time contact report flags the same (rt::kOutsideLinear).
+inline constexpr double kLinearDispLimit = 1.0;
+
+/// Shortest surface edge at stored node k (m), from the bank's triangles; 0 when it is on none (or none are given).
+double local_edge_m(const BankRef& bank, std::uint32_t k);
+
+/// One line per contact node with |d| > kLinearDispLimit * local_edge_m ("node 12: imposed displacement 5 mm is 2.5 x
+/// the local element size 2 mm: outside the linear (small-strain) regime ..."). Throws
+/// InputError like bank_response for a node that is not a candidate.
+std::vector<std::string> linear_regime_warnings(const BankRef& bank, const ContactSet& s);
 
 /// Reference: impose u = d at the contact nodes on the full sparse system K u = f (Dirichlet elimination, Eigen's
 /// SimplicialLDLT, independent of CHOLMOD and of the bank), f at the contact nodes, u at `stored` (mesh positions).

@@ -70,7 +70,15 @@ enum ContactStatus : std::uint32_t {
   kIllConditioned = 1u << 2,  ///< a pivot was tiny relative to the diagonal (regularization dominated)
   kSolveFailed = 1u << 3,     ///< the dense solve broke down: forces set to zero
   kNearTruncated = 1u << 4,   ///< more triangles/nodes near a tool than the fixed buffers hold
+  /// A point moved more than kLinearDispLimit local element sizes (ContactModel::local_edge_m of its nodes): outside
+  /// the linear regime the bank models. Forces stay finite and linear in the displacement, but are not physical.
+  kOutsideLinear = 1u << 5,
 };
+
+/// Displacement, in local element sizes, beyond which a contact point is outside the linear regime: at about one
+/// element size the elements around it can turn inside out, which linear elasticity does not see. The same limit
+/// as the offline query's warning (tensorhap/builder/evaluate.h, builder::kLinearDispLimit).
+inline constexpr double kLinearDispLimit = 1.0;
 
 /// One active constraint point.
 struct ContactPoint {
@@ -106,7 +114,9 @@ struct ContactState {
   std::array<ToolResult, kMaxTools> tools{};
   std::array<ContactPoint, kMaxPoints> points{};
   int num_points = 0;
-  double min_pivot_ratio = 1;  ///< smallest pivot / its diagonal in the last factorization
+  /// Smallest pivot^2 / its diagonal over the rows of every factor the last step solved with, reused rows included
+  /// (a factor kept from an earlier tick still carries its ratio); 1 when nothing was solved.
+  double min_pivot_ratio = 1;
   /// Cumulative counts (never reset by step): rows factored afresh, and rows whose factor was reused when the active
   /// set grew or lost a later point within a tick (Cholesky resumed at the first changed row).
   std::uint64_t factored_rows = 0, reused_rows = 0;
@@ -127,6 +137,7 @@ struct ContactState {
   std::vector<double> w_mat, rhs, lambda;              // the dense system, kMaxRows^2 and kMaxRows
   std::vector<int> piv;
   std::array<int, kMaxRows> row_point{};
+  std::array<double, kMaxRows> row_ratio{};  // per row of the Cholesky factor in w_mat: its pivot^2 / its diagonal
   std::array<Eigen::Vector3d, kMaxRows> row_a{}, row_b{};
   std::array<int, kMaxTools> num_near_tri{};
   std::array<std::uint32_t, kMaxTools * kMaxNearTriangles> tool_tri{};

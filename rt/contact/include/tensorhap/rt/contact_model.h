@@ -33,6 +33,9 @@ class ContactModel {
   const Eigen::Vector3d& triangle_center(std::uint32_t t) const noexcept { return tri_center_[t]; }
   double triangle_radius(std::uint32_t t) const noexcept { return tri_radius_[t]; }
   double length_scale_m() const noexcept { return bank_.header().length_scale_m; }
+  /// Shortest rest surface edge at stored node k (m), 0 when k is on no triangle: the local element size against
+  /// which a displacement is judged large (kOutsideLinear).
+  double local_edge_m(std::uint32_t k) const noexcept { return local_edge_[k]; }
 
   /// C_kn (m/N) for stored node k and candidate c into `out`; false (and zero) when the block was pruned.
   /// O(log blocks of c). RT-safe.
@@ -47,7 +50,7 @@ class ContactModel {
  private:
   const bank::Bank& bank_;
   std::vector<Eigen::Vector3d> rest_, normal_, tri_normal_, tri_center_;
-  std::vector<double> tri_radius_;
+  std::vector<double> tri_radius_, local_edge_;
 };
 
 }  // namespace tensorhap::rt

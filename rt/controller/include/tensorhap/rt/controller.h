@@ -108,6 +108,7 @@ struct ControllerState {
   double peak_force_N = 0;
   int peak_points = 0;
   std::uint64_t cap_ticks = 0, not_converged_ticks = 0, ill_conditioned_ticks = 0;
+  std::uint64_t outside_linear_ticks = 0;  ///< ticks with kOutsideLinear: a point moved more than an element size
 };
 
 class Controller {
