@@ -136,7 +136,7 @@ void write_csv_header(std::ostream& o, int tools) {
   for (int t = 0; t < tools; ++t) o << ",tool" << t << "_points,tool" << t << "_indentation_m";
   o << ",faults,contact_status,enable,live,passivity_energy_J,passivity_damping_Ns_per_m";
   for (int s = 0; s < rt::kNumStages; ++s) o << "," << rt::stage_name(s) << "_us";
-  o << "\n";
+  o << ",wake_jitter_us,overruns,skipped_deadlines\n";
 }
 
 void write_csv_row(std::ostream& o, const rt::TickSample& s, int tools, std::int64_t t0_ns) {
@@ -164,7 +164,9 @@ void write_csv_row(std::ostream& o, const rt::TickSample& s, int tools, std::int
     std::snprintf(buf, sizeof buf, ",%.3f", 1e-3 * s.stage_ns[i]);
     o << buf;
   }
-  o << '\n';
+  std::snprintf(buf, sizeof buf, ",%.3f,%llu,%llu\n", 1e-3 * static_cast<double>(s.wake_jitter_ns),
+                static_cast<unsigned long long>(s.overruns), static_cast<unsigned long long>(s.skipped_deadlines));
+  o << buf;
 }
 
 int run(int argc, char** argv) {
