@@ -56,3 +56,8 @@ install(FILES ${CMAKE_CURRENT_BINARY_DIR}/tensorhapConfig.cmake ${CMAKE_CURRENT_
               cmake/FindCHOLMOD.cmake
         DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/tensorhap)
 install(DIRECTORY config/ DESTINATION ${CMAKE_INSTALL_DATADIR}/tensorhap/config)
+
+# Deployment: systemd units, default configuration, tmpfiles/sysusers (cmake/Deploy.cmake), and the .deb
+# (cmake/Packaging.cmake, `cpack -G DEB`). docs/operations.md.
+include(cmake/Deploy.cmake)
+include(cmake/Packaging.cmake)

@@ -10,11 +10,18 @@ target_include_directories(tensorhap_daemon_config PUBLIC $<BUILD_INTERFACE:${CM
 target_link_libraries(tensorhap_daemon_config PUBLIC tensorhap::rt_controller tensorhap::rig_sim tensorhap::rig_can
                       PRIVATE tomlplusplus::tomlplusplus $<BUILD_INTERFACE:tensorhap_warnings>)
 
+# systemd's notify protocol and the watchdog supervisor (non-RT; docs/operations.md). A library so that
+# tests/deploy can drive the supervisor logic with a fake counter and notifier.
+add_library(tensorhap_daemon_notify STATIC tensorhapd/notify.cc)
+add_library(tensorhap::daemon_notify ALIAS tensorhap_daemon_notify)
+target_include_directories(tensorhap_daemon_notify PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>)
+target_link_libraries(tensorhap_daemon_notify PUBLIC Threads::Threads PRIVATE $<BUILD_INTERFACE:tensorhap_warnings>)
+
 # The daemon. Links offline's util layer only for SHA-256 (the bank staleness check); nothing else from offline/.
 find_package(CLI11 REQUIRED)
 add_executable(tensorhapd tensorhapd/main.cc)
 target_link_libraries(tensorhapd PRIVATE tensorhap::daemon_config tensorhap::util CLI11::CLI11
-                      $<BUILD_INTERFACE:tensorhap_warnings>)
+                      tensorhap::daemon_notify $<BUILD_INTERFACE:tensorhap_warnings>)
 install(TARGETS tensorhapd RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
 # tensorhap-rigsim: simulated CiA 402 amplifiers (drivers/rigsim) on a SocketCAN interface, configured from the same

@@ -38,6 +38,8 @@ add_test(NAME tensorhapd_smoke COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/integration/t
                                        ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
 set_tests_properties(tensorhapd_smoke PROPERTIES LABELS "integration" TIMEOUT 120)
 add_subdirectory(hil)
+# systemd units, the notify/watchdog supervisor, install layout and the .deb (docs/operations.md).
+add_subdirectory(deploy)
 # tensorhap-viz against a replayed log: its CLI, and the page in headless Chromium (docs/viz.md).
 add_subdirectory(integration/viz)
 # tensorhap-bridge + tensorhapd + lcm-logger over udpm:// in a private network namespace (docs/bridge.md).

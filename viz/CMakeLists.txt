@@ -47,3 +47,5 @@ target_link_libraries(tensorhap-viz PRIVATE tensorhap::viz_core PkgConfig::LWS C
                       $<BUILD_INTERFACE:tensorhap_warnings>)
 add_dependencies(tensorhap-viz tensorhap_viz_www)
 install(TARGETS tensorhap-viz RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+# The page next to the installed binary's data (tensorhap-viz.service passes --www <datadir>/tensorhap/www).
+install(DIRECTORY ${TENSORHAP_VIZ_WWW}/ DESTINATION ${CMAKE_INSTALL_DATADIR}/tensorhap/www)

@@ -7,6 +7,7 @@
 //              [--out DIR] [--realtime enforce|ignore] [--check-config]
 #include <signal.h>
 #include <time.h>
+#include <unistd.h>
 
 #include <CLI/CLI.hpp>
 #include <Eigen/Core>
@@ -14,6 +15,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -28,6 +30,7 @@
 #include "tensorhap/rt/telemetry.h"
 #include "tensorhap/util/sha256.h"
 #include "tensorhapd/config.h"
+#include "tensorhapd/notify.h"
 
 namespace fs = std::filesystem;
 using namespace tensorhap;
@@ -189,6 +192,19 @@ int run(int argc, char** argv) {
     return app.exit(e);
   }
 
+  // ---- systemd (Type=notify, WatchdogSec=): READY=1 once the loop runs and the rig reports ready, WATCHDOG=1 from
+  // the supervisor thread (never the RT thread) only while the loop's tick counter advances (notify.h). Without
+  // $NOTIFY_SOCKET this sends nothing.
+  daemon::SocketNotifier notifier(std::getenv("NOTIFY_SOCKET"));
+  if (!notifier.error().empty()) std::printf("tensorhapd: warning: %s\n", notifier.error().c_str());
+  daemon::LoopProbe probe;
+  std::unique_ptr<daemon::Supervisor> supervisor;
+  if (!check_only && notifier.enabled())
+    supervisor = std::make_unique<daemon::Supervisor>(
+        notifier, daemon::watchdog_interval_ns(std::getenv("WATCHDOG_USEC"), std::getenv("WATCHDOG_PID"), getpid()),
+        daemon::Supervisor::Hooks{[&probe] { return probe.ticks(); }, [&probe] { return probe.ready(); },
+                                  [&probe] { return probe.status(); }});
+
   // ---- Setup (may allocate and throw).
   daemon::RigConfig cfg = daemon::load_rig_config(config_path);
   if (!realtime.empty())
@@ -233,6 +249,17 @@ int run(int argc, char** argv) {
   rt::TelemetryWriter<rt::ContactSample> contacts(daemon::contacts_telemetry(cfg.telemetry));
   rt::PeriodicLoop loop(cfg.realtime);
   HapticTask task(controller, state.get(), &telemetry, &contacts);
+  probe.set_status("starting: rig " + std::string(rig.name()));
+  probe.attach([&loop](std::uint64_t* ticks) {
+    rt::LoopCounters lc;
+    if (!loop.counters(&lc)) return false;
+    *ticks = lc.ticks;
+    return true;
+  });
+  struct Detach {
+    daemon::LoopProbe& p;
+    ~Detach() { p.detach(); }
+  } detach_probe{probe};  // before `loop` goes away, exceptions included
 
   // ---- The non-RT side: drain the ring into the CSV while the loop runs (never touches the RT state).
   std::ofstream csv(out_dir / "trace.csv.tmp");
@@ -259,10 +286,20 @@ int run(int argc, char** argv) {
   std::printf("tensorhapd: running: %s\n", loop.report().summary().c_str());
   for (const auto& w : loop.report().warnings) std::printf("tensorhapd: warning: %s\n", w.c_str());
   std::fflush(stdout);
+  std::int64_t next_status_ns = 0;
   while (loop.running()) {
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
     drain();
+    rt::TickSample snap;
+    const bool have = reader.snapshot(&snap);
+    if (have && snap.rig_ok && !probe.ready()) probe.set_ready();
+    if (have && monotonic_ns() >= next_status_ns) {
+      probe.set_status("running: tick " + std::to_string(snap.tick) + ", faults " + fault_names(snap.faults) +
+                       (snap.rig_ok ? ", rig ok" : ", rig not ok") + (snap.live ? ", live" : ""));
+      next_status_ns = monotonic_ns() + 250'000'000;  // fresher than the supervisor's 1 s STATUS= period
+    }
   }
+  if (supervisor) supervisor->stop("stopping");
   loop.join();
   g_loop.store(nullptr);
   drain();
