@@ -21,6 +21,7 @@
 #include <iostream>
 #include <memory>
 #include <sstream>
+#include <stdexcept>
 #include <string>
 #include <thread>
 
@@ -183,6 +184,9 @@ int run(int argc, char** argv) {
   app.add_option("--bank", bank_path, "tensor bank (default: <scene dir>/<scene name>.bank)");
   app.add_option("--duration", duration_s, "seconds to run (0: until SIGINT/SIGTERM)")->check(CLI::NonNegativeNumber);
   app.add_option("--out", out_dir, "where summary.json and trace.csv go");
+  bool no_trace = false;
+  app.add_flag("--no-trace", no_trace,
+               "write no trace.csv (about 200 bytes per tick: 17 GB a day at 1 kHz); summary.json is still written");
   app.add_option("--realtime", realtime, "override the config's realtime policy")
       ->check(CLI::IsMember({"enforce", "ignore"}));
   app.add_flag("--check-config", check_only, "validate config, scene tools and bank, then exit");
@@ -262,14 +266,19 @@ int run(int argc, char** argv) {
   } detach_probe{probe};  // before `loop` goes away, exceptions included
 
   // ---- The non-RT side: drain the ring into the CSV while the loop runs (never touches the RT state).
-  std::ofstream csv(out_dir / "trace.csv.tmp");
-  write_csv_header(csv, static_cast<int>(specs.size()));
+  std::ofstream csv;
+  if (!no_trace) {
+    csv.open(out_dir / "trace.csv.tmp");
+    if (!csv) throw std::runtime_error((out_dir / "trace.csv.tmp").string() + ": cannot open for writing");
+    write_csv_header(csv, static_cast<int>(specs.size()));
+  }
   rt::TelemetryReader<rt::TickSample> reader(cfg.telemetry.name);
   std::uint64_t traced = 0;
   std::int64_t t0_ns = 0;
   auto drain = [&] {
     rt::TickSample s;
     while (reader.next(&s)) {
+      if (no_trace) continue;  // the ring is still drained: its missed() count stays meaningful
       if (traced == 0) t0_ns = s.t_ns;
       write_csv_row(csv, s, static_cast<int>(specs.size()), t0_ns);
       ++traced;
@@ -304,8 +313,10 @@ int run(int argc, char** argv) {
   g_loop.store(nullptr);
   drain();
   rig.stop();
-  csv.close();
-  fs::rename(out_dir / "trace.csv.tmp", out_dir / "trace.csv");
+  if (!no_trace) {
+    csv.close();
+    fs::rename(out_dir / "trace.csv.tmp", out_dir / "trace.csv");
+  }
 
   // ---- Summary.
   const rt::LoopStats& ls = loop.stats();
@@ -347,8 +358,11 @@ int run(int argc, char** argv) {
   text << line;
   const std::string rig_report = rig.report();
   if (!rig_report.empty()) text << "  rig " << rig.name() << ": " << rig_report << "\n";
-  std::snprintf(line, sizeof line, "  trace: %s (%llu rows, %llu missed)\n", (out_dir / "trace.csv").c_str(),
-                static_cast<unsigned long long>(traced), static_cast<unsigned long long>(reader.missed()));
+  if (no_trace)
+    std::snprintf(line, sizeof line, "  trace: off (--no-trace)\n");
+  else
+    std::snprintf(line, sizeof line, "  trace: %s (%llu rows, %llu missed)\n", (out_dir / "trace.csv").c_str(),
+                  static_cast<unsigned long long>(traced), static_cast<unsigned long long>(reader.missed()));
   text << line;
   std::cout << text.str();
 
@@ -371,7 +385,8 @@ int run(int argc, char** argv) {
   js << ",\n  \"peak_points\": " << state->peak_points << ", \"cap_ticks\": " << state->cap_ticks
      << ", \"outside_linear_ticks\": " << state->outside_linear_ticks << ", \"peak_force_N\": " << state->peak_force_N
      << ",\n  \"faults\": \"" << fault_names(state->safety.faults()) << "\", \"rig\": \"" << rig_report
-     << "\", \"trace\": \"" << (out_dir / "trace.csv").string() << "\", \"trace_rows\": " << traced << "\n}\n";
+     << "\", \"trace\": \"" << (no_trace ? std::string() : (out_dir / "trace.csv").string())
+     << "\", \"trace_rows\": " << traced << "\n}\n";
   js.close();
   fs::rename(out_dir / "summary.json.tmp", out_dir / "summary.json");
   std::printf("  summary: %s\n", (out_dir / "summary.json").c_str());
