@@ -14,8 +14,14 @@ command -v setpriv >/dev/null && command -v prlimit >/dev/null || { echo "SKIP: 
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 chmod 755 "$tmp"
-"$build/offline/tensorhap-build" build "$src/config/scenes/liver.toml" -o "$tmp/liver.bank" > /dev/null 2>&1
-chmod 644 "$tmp/liver.bank"
+# Everything nobody needs, in a directory nobody can reach: the source and build trees may sit under a private
+# directory (a CI clone in a mktemp -d is 0700).
+mkdir -p "$tmp/scenes" "$tmp/meshes"
+cp "$src/config/scenes/liver.toml" "$tmp/scenes/"
+cp "$src/config/meshes/liver.msh" "$tmp/meshes/"
+install -m 755 "$build/apps/tensorhapd" "$tmp/tensorhapd"
+"$build/offline/tensorhap-build" build "$tmp/scenes/liver.toml" -o "$tmp/liver.bank" > /dev/null 2>&1
+chmod -R a+rX "$tmp"
 sed -e 's/^policy = "ignore"/policy = "enforce"/' -e 's/^dma_latency = true/dma_latency = false/' \
     -e "s|^name = \"/tensorhap.telemetry\"|name = \"/tensorhap.caps-test.$$\"|" "$src/config/rigs/sim.toml" > "$tmp/rig.toml"
 grep -q '^policy = "enforce"' "$tmp/rig.toml" && grep -q '^dma_latency = false' "$tmp/rig.toml" || {
@@ -37,7 +43,7 @@ run() {
   prlimit $lim \
     setpriv --reuid=65534 --regid=65534 --clear-groups --no-new-privs \
       --inh-caps="-all$caps" --ambient-caps="-all$caps" --bounding-set="-all$caps" \
-      "$build/apps/tensorhapd" --config "$tmp/rig.toml" --scene "$src/config/scenes/liver.toml" --bank "$tmp/liver.bank" \
+      "$tmp/tensorhapd" --config "$tmp/rig.toml" --scene "$tmp/scenes/liver.toml" --bank "$tmp/liver.bank" \
       --duration 1 --out "$tmp/out/$name" > "$tmp/$name.log" 2>&1
 }
 fail=0
@@ -46,15 +52,20 @@ if run unit ",+sys_nice,+ipc_lock" && grep -q "running: SCHED_FIFO 80, .*memory 
 else
   cat "$tmp/unit.log"; echo "FAIL: the unit's capabilities are not enough for the real-time set-up"; fail=1
 fi
+# Each refusal must be for the missing capability, not for anything else (an unreadable file refuses too).
 if run nonice ",+ipc_lock" "--rtprio=0:0"; then
   cat "$tmp/nonice.log"; echo "FAIL: enforce ran without CAP_SYS_NICE"; fail=1
+elif ! grep -q "real-time setup refused.*SCHED_FIFO.*CAP_SYS_NICE" "$tmp/nonice.log"; then
+  cat "$tmp/nonice.log"; echo "FAIL: without CAP_SYS_NICE it stopped, but not for SCHED_FIFO"; fail=1
 else
-  echo "without CAP_SYS_NICE: refused: $(grep -m1 '^tensorhapd: ' "$tmp/nonice.log")"
+  echo "without CAP_SYS_NICE: refused: $(grep -m1 'real-time setup refused' "$tmp/nonice.log")"
 fi
 if run nolock ",+sys_nice" "--memlock=65536:65536"; then
   cat "$tmp/nolock.log"; echo "FAIL: enforce ran without CAP_IPC_LOCK under a 64 kB memlock limit"; fail=1
+elif ! grep -q "real-time setup refused.*mlockall.*CAP_IPC_LOCK" "$tmp/nolock.log"; then
+  cat "$tmp/nolock.log"; echo "FAIL: without CAP_IPC_LOCK it stopped, but not for mlockall"; fail=1
 else
-  echo "without CAP_IPC_LOCK (memlock 64 kB): refused: $(grep -m1 '^tensorhapd: ' "$tmp/nolock.log")"
+  echo "without CAP_IPC_LOCK (memlock 64 kB): refused: $(grep -m1 'real-time setup refused' "$tmp/nolock.log")"
 fi
 [ "$fail" = 0 ] && echo "deploy caps: all checks passed"
 exit "$fail"
