@@ -30,6 +30,7 @@
 #include <string>
 #include <vector>
 
+#include "bench_common.h"
 #include "tensorhap/builder/builder.h"
 #include "tensorhap/fem/elasticity.h"
 #include "tensorhap/scene/model.h"
@@ -37,6 +38,9 @@
 
 namespace fs = std::filesystem;
 using namespace tensorhap;
+
+using tensorhap::bench::machine;
+using tensorhap::bench::Machine;
 
 namespace {
 
@@ -59,33 +63,6 @@ long minor_faults() {
 constexpr double kCrossCheckTol = 1e-8;
 constexpr double kGoalSeconds = 30.0;
 constexpr double kGoalRatio = 5.0;
-
-// ---- machine facts ----------------------------------------------------------------------------------------------
-struct Machine {
-  long nproc = 0;
-  std::string cpu = "unknown";
-  std::string kernel = "unknown";
-  std::string host = "unknown";
-};
-
-Machine machine() {
-  Machine m;
-  m.nproc = sysconf(_SC_NPROCESSORS_ONLN);
-  std::ifstream in("/proc/cpuinfo");
-  for (std::string line; std::getline(in, line);) {
-    if (line.rfind("model name", 0) == 0) {
-      const auto colon = line.find(':');
-      if (colon != std::string::npos) m.cpu = line.substr(line.find_first_not_of(" \t", colon + 1));
-      break;
-    }
-  }
-  utsname u{};
-  if (uname(&u) == 0) {
-    m.kernel = std::string(u.sysname) + " " + u.release + " " + u.machine;
-    m.host = u.nodename;
-  }
-  return m;
-}
 
 // The 1-minute load average: how noisy the machine was around a measurement.
 double load1() {

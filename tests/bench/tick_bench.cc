@@ -51,6 +51,7 @@
 #include <thread>
 #include <vector>
 
+#include "bench_contact.h"
 #include "tensorhap/bank/bank.h"
 #include "tensorhap/builder/builder.h"
 #include "tensorhap/drivers/sim_rig.h"
@@ -65,111 +66,12 @@
 
 namespace fs = std::filesystem;
 using namespace tensorhap;
-using V3 = Eigen::Vector3d;
+using namespace tensorhap::bench;
 
 namespace {
 
 constexpr double kGoalMedianNs = 5000;
 constexpr double kGoalP999Ns = 25000;
-constexpr double kSpeed_m_s = 0.05;  // probe sliding speed
-constexpr double kPathRadius_m = 0.004;
-constexpr double kTick_s = 1e-3;
-
-std::int64_t now_ns() noexcept {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-}
-
-// Back-to-back ticks on a SCHED_FIFO thread would run into the kernel's RT throttling (95 % of each second,
-// sched_rt_runtime_us) and show a 50 ms stall in the samples: after every 200 ms of work, an untimed 20 ms sleep.
-class Breather {
- public:
-  void maybe_rest() noexcept {
-    const std::int64_t t = now_ns();
-    if (t - since_ < 200'000'000) return;
-    const timespec rest{0, 20'000'000};
-    nanosleep(&rest, nullptr);
-    since_ = now_ns();
-  }
-
- private:
-  std::int64_t since_ = now_ns();
-};
-
-// ---- machine facts ----------------------------------------------------------------------------------------------
-struct Machine {
-  long nproc = 0;
-  std::string cpu = "unknown", kernel = "unknown", host = "unknown";
-};
-
-Machine machine() {
-  Machine m;
-  m.nproc = sysconf(_SC_NPROCESSORS_ONLN);
-  std::ifstream in("/proc/cpuinfo");
-  for (std::string line; std::getline(in, line);) {
-    if (line.rfind("model name", 0) == 0) {
-      const auto colon = line.find(':');
-      if (colon != std::string::npos) m.cpu = line.substr(line.find_first_not_of(" \t", colon + 1));
-      break;
-    }
-  }
-  utsname u{};
-  if (uname(&u) == 0) {
-    m.kernel = std::string(u.sysname) + " " + u.release + " " + u.version + " " + u.machine;
-    m.host = u.nodename;
-  }
-  return m;
-}
-
-std::string loadavg() {
-  std::ifstream in("/proc/loadavg");
-  double a = -1, b = -1, c = -1;
-  in >> a >> b >> c;
-  char buf[64];
-  std::snprintf(buf, sizeof buf, "%.2f %.2f %.2f", a, b, c);
-  return buf;
-}
-
-// ---- statistics -------------------------------------------------------------------------------------------------
-struct Summary {
-  std::uint64_t n = 0;
-  double min = 0, p50 = 0, p99 = 0, p999 = 0, max = 0, mean = 0;  // ns
-};
-
-// Exact nearest-rank percentiles of raw samples.
-Summary summarize(std::vector<std::int64_t> v) {
-  Summary s;
-  if (v.empty()) return s;
-  std::sort(v.begin(), v.end());
-  auto rank = [&](double p) {
-    const auto r = static_cast<std::size_t>(std::ceil(p / 100.0 * static_cast<double>(v.size())));
-    return static_cast<double>(v[std::clamp<std::size_t>(r, 1, v.size()) - 1]);
-  };
-  s.n = v.size();
-  s.min = static_cast<double>(v.front());
-  s.max = static_cast<double>(v.back());
-  s.p50 = rank(50);
-  s.p99 = rank(99);
-  s.p999 = rank(99.9);
-  double sum = 0;
-  for (auto x : v) sum += static_cast<double>(x);
-  s.mean = sum / static_cast<double>(v.size());
-  return s;
-}
-
-// From a LatencyHistogram (percentiles are bucket upper bounds, <= 1.6 % above the true value; min/max exact).
-Summary summarize(const rt::LatencyHistogram& h) {
-  Summary s;
-  s.n = h.count();
-  s.min = static_cast<double>(h.min());
-  s.max = static_cast<double>(h.max());
-  s.p50 = static_cast<double>(h.percentile(50));
-  s.p99 = static_cast<double>(h.percentile(99));
-  s.p999 = static_cast<double>(h.percentile(99.9));
-  s.mean = h.mean();
-  return s;
-}
 
 bool goal_met(const Summary& s) { return s.p50 <= kGoalMedianNs && s.p999 <= kGoalP999Ns; }
 
@@ -179,138 +81,21 @@ std::string us(double ns) {
   return b;
 }
 
-std::string num(double v) {
-  char b[40];
-  std::snprintf(b, sizeof b, "%.6g", v);
-  return b;
-}
-
-std::string json_str(const std::string& s) {
-  std::string o = "\"";
-  for (char ch : s) {
-    if (ch == '"' || ch == '\\') o += '\\';
-    if (static_cast<unsigned char>(ch) < 0x20) continue;
-    o += ch;
-  }
-  return o + "\"";
-}
-
 std::string json_summary(const Summary& s) {
-  return "{\"n\": " + std::to_string(s.n) + ", \"min_ns\": " + num(s.min) + ", \"p50_ns\": " + num(s.p50) +
-         ", \"p99_ns\": " + num(s.p99) + ", \"p999_ns\": " + num(s.p999) + ", \"max_ns\": " + num(s.max) +
-         ", \"mean_ns\": " + num(s.mean) + "}";
+  return "{\"n\": " + std::to_string(s.n) + ", \"min_ns\": " + json_num(s.min) + ", \"p50_ns\": " + json_num(s.p50) +
+         ", \"p99_ns\": " + json_num(s.p99) + ", \"p999_ns\": " + json_num(s.p999) +
+         ", \"max_ns\": " + json_num(s.max) + ", \"mean_ns\": " + json_num(s.mean) + "}";
 }
 
-// ---- running on a real-time thread ----------------------------------------------------------------------------------
-struct RtThreadInfo {
-  bool fifo = false, pinned = false, locked = false;
-  std::string note;
-};
-
-// Runs `fn` on a new thread pinned to `cpu` (when >= 0) at SCHED_FIFO `priority` when permitted.
-RtThreadInfo run_rt(int cpu, int priority, const std::function<void()>& fn) {
-  RtThreadInfo info;
-  std::thread t([&] {
-    if (cpu >= 0) {
-      const rt::RtStatus a = rt::set_thread_affinity(cpu);
-      info.pinned = a.ok;
-      if (!a.ok) info.note += a.message + "; ";
-    }
-    const rt::RtStatus f = rt::configure_sched_fifo(priority);
-    info.fifo = f.ok;
-    if (!f.ok) info.note += f.message + " (SCHED_OTHER instead); ";
-    rt::prefault_stack(256 * 1024);
-    fn();
-  });
-  t.join();
-  return info;
-}
-
-// ---- the organ's surface ------------------------------------------------------------------------------------------
-// Heights of the upward-facing rest surface under a point (max over triangles whose xy projection holds it).
-class Surface {
- public:
-  explicit Surface(const rt::ContactModel& m) : m_(m) {
-    for (std::uint32_t t = 0; t < m.num_triangles(); ++t)
-      if (m.triangle_normal(t).z() > 0.05) up_.push_back(t);
-  }
-  bool height(double x, double y, double* z, double* nz = nullptr) const {
-    bool found = false;
-    for (std::uint32_t t : up_) {
-      const bank::Triangle& tr = m_.triangle(t);
-      const V3& a = m_.rest(tr.v[0]);
-      const V3& b = m_.rest(tr.v[1]);
-      const V3& c = m_.rest(tr.v[2]);
-      const double d = (b.x() - a.x()) * (c.y() - a.y()) - (c.x() - a.x()) * (b.y() - a.y());
-      if (std::fabs(d) < 1e-14) continue;
-      const double l1 = ((x - a.x()) * (c.y() - a.y()) - (c.x() - a.x()) * (y - a.y())) / d;
-      const double l2 = ((b.x() - a.x()) * (y - a.y()) - (x - a.x()) * (b.y() - a.y())) / d;
-      const double l0 = 1 - l1 - l2;
-      if (l0 < -1e-9 || l1 < -1e-9 || l2 < -1e-9) continue;
-      const double h = l0 * a.z() + l1 * b.z() + l2 * c.z();
-      if (!found || h > *z) {
-        *z = h;
-        if (nz) *nz = m_.triangle_normal(t).z();
-        found = true;
-      }
-    }
-    return found;
-  }
-
- private:
-  const rt::ContactModel& m_;
-  std::vector<std::uint32_t> up_;
-};
-
-// The probe's path: a circle of kPathRadius_m around (cx, cy), one sample per tick at kSpeed_m_s, with the rest
-// surface height under each sample.
-struct Path {
-  double cx = 0, cy = 0, hc = 0;
-  std::vector<V3> surf;  // (x, y, surface z)
-  V3 at(std::size_t tick) const { return surf[tick % surf.size()]; }
-};
-
-Path make_path(const Surface& s, double cx, double cy) {
-  Path p;
-  p.cx = cx, p.cy = cy;
-  if (!s.height(cx, cy, &p.hc)) throw std::runtime_error("no surface under the probe's path centre");
-  const auto n = static_cast<std::size_t>(std::lround(2 * M_PI * kPathRadius_m / (kSpeed_m_s * kTick_s)));
-  for (std::size_t k = 0; k < n; ++k) {
-    const double th = 2 * M_PI * static_cast<double>(k) / static_cast<double>(n);
-    const double x = cx + kPathRadius_m * std::cos(th), y = cy + kPathRadius_m * std::sin(th);
-    double z = p.hc;
-    if (!s.height(x, y, &z)) throw std::runtime_error("no surface under the probe's path");
-    p.surf.emplace_back(x, y, z);
-  }
-  return p;
-}
-
-// The flattest upward-facing spot at least `sep` (xy) from `avoid`: the probe's path centre.
+// The flattest upward-facing spot at least `sep` (xy) from `avoid`: the probe's path centre. `sep` shrinks by 5 mm
+// until a spot qualifies (down to 4 mm); *sep_used says how far it went.
 Path choose_path(const rt::ContactModel& m, const Surface& s, const V3& avoid, double sep, double* sep_used) {
   for (double want = sep; want > 0.004; want -= 0.005) {
-    double best = std::numeric_limits<double>::infinity();
-    V3 best_c = V3::Zero();
-    for (std::uint32_t k = 0; k < m.num_stored(); ++k) {
-      if (m.candidate(k) < 0 || m.normal(k).z() < 0.85) continue;
-      const V3& c = m.rest(k);
-      if (std::hypot(c.x() - avoid.x(), c.y() - avoid.y()) < want) continue;
-      double hc = 0;
-      if (!s.height(c.x(), c.y(), &hc)) continue;
-      double score = 0;
-      bool ok = true;
-      for (double rad : {kPathRadius_m, kPathRadius_m + 0.006}) {
-        for (int i = 0; i < 24 && ok; ++i) {
-          const double th = 2 * M_PI * i / 24.0;
-          double h = 0, nz = 0;
-          ok = s.height(c.x() + rad * std::cos(th), c.y() + rad * std::sin(th), &h, &nz) && nz > 0.7;
-          score = std::max(score, std::fabs(h - hc));
-        }
-      }
-      if (ok && score < best) best = score, best_c = c;
-    }
-    if (std::isfinite(best)) {
+    V3 c = V3::Zero();
+    const auto far_enough = [&](const V3& p) { return std::hypot(p.x() - avoid.x(), p.y() - avoid.y()) >= want; };
+    if (flattest_spot(m, s, far_enough, &c)) {
       *sep_used = want;
-      return make_path(s, best_c.x(), best_c.y());
+      return make_path(s, c.x(), c.y());
     }
   }
   throw std::runtime_error("no flat upward-facing spot for the probe's path");
@@ -402,32 +187,6 @@ struct CaseResult {
   std::string baseline;
   std::array<double, 4> by_it_share{}, by_it_p50{};  // share of ticks and median time with 0, 1, 2, >= 3 iterations
 };
-
-const char* law_name(rt::ContactLaw l) {
-  switch (l) {
-    case rt::ContactLaw::kSticky:
-      return "sticky";
-    case rt::ContactLaw::kCoulomb:
-      return "coulomb";
-    default:
-      return "frictionless";
-  }
-}
-
-struct Rig {
-  std::unique_ptr<rt::Device> device;
-  rt::Mat3 J = rt::Mat3::Identity();
-  rt::Mat3 R = rt::Mat3::Identity();  // scene from device
-};
-
-Rig make_rig() {
-  Rig r;
-  r.device = rt::make_device(rt::default_phantom_config());
-  V3 x;
-  r.device->forward(V3::Zero(), &x, &r.J);
-  r.R << 1, 0, 0, 0, 0, -1, 0, 1, 0;  // device y up -> scene z, device z (toward the user) -> scene -y
-  return r;
-}
 
 CaseResult run_case(const Scenario& sc, rt::ContactLaw law, std::size_t warmup, std::size_t ticks, const Rig& rig,
                     int cpu, RtThreadInfo* rt_info) {

@@ -48,6 +48,7 @@
 #include <tuple>
 #include <vector>
 
+#include "bench_contact.h"
 #include "tensorhap/bank/bank.h"
 #include "tensorhap/builder/builder.h"
 #include "tensorhap/builder/evaluate.h"
@@ -60,120 +61,17 @@
 
 namespace fs = std::filesystem;
 using namespace tensorhap;
-using V3 = Eigen::Vector3d;
+using namespace tensorhap::bench;
 
 namespace {
 
-constexpr double kSpeed_m_s = 0.05;
-constexpr double kPathRadius_m = 0.004;
-constexpr double kTick_s = 1e-3;
 constexpr std::size_t kRampTicks = 100;
 constexpr double kRampStart_m = 0.001;  // the press starts this far above the surface
 constexpr std::size_t kDispEvery = 25;  // displacement samples every this many ticks of the error run
 constexpr int kRefCap = rt::kMaxPoints;
 constexpr double kMovingFraction = 0.01;  // displacement RMS over nodes the reference moves by >= this x push
 
-std::int64_t now_ns() noexcept {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-}
 double since_s(std::int64_t t0) { return 1e-9 * static_cast<double>(now_ns() - t0); }
-
-// Back-to-back ticks on a SCHED_FIFO thread would hit RT throttling: an untimed 20 ms rest after every 200 ms.
-class Breather {
- public:
-  void maybe_rest() noexcept {
-    const std::int64_t t = now_ns();
-    if (t - since_ < 200'000'000) return;
-    const timespec rest{0, 20'000'000};
-    nanosleep(&rest, nullptr);
-    since_ = now_ns();
-  }
-
- private:
-  std::int64_t since_ = now_ns();
-};
-
-// ---- machine ------------------------------------------------------------------------------------------------------
-struct Machine {
-  long nproc = 0;
-  std::string cpu = "unknown", kernel = "unknown", host = "unknown";
-};
-
-Machine machine() {
-  Machine m;
-  m.nproc = sysconf(_SC_NPROCESSORS_ONLN);
-  std::ifstream in("/proc/cpuinfo");
-  for (std::string line; std::getline(in, line);) {
-    if (line.rfind("model name", 0) == 0) {
-      const auto colon = line.find(':');
-      if (colon != std::string::npos) m.cpu = line.substr(line.find_first_not_of(" \t", colon + 1));
-      break;
-    }
-  }
-  utsname u{};
-  if (uname(&u) == 0) {
-    m.kernel = std::string(u.sysname) + " " + u.release + " " + u.machine;
-    m.host = u.nodename;
-  }
-  return m;
-}
-
-std::string loadavg() {
-  std::ifstream in("/proc/loadavg");
-  double a = -1, b = -1, c = -1;
-  in >> a >> b >> c;
-  char buf[64];
-  std::snprintf(buf, sizeof buf, "%.2f %.2f %.2f", a, b, c);
-  return buf;
-}
-
-// ---- statistics ---------------------------------------------------------------------------------------------------
-struct Summary {
-  std::uint64_t n = 0;
-  double min = 0, p50 = 0, p99 = 0, p999 = 0, max = 0, mean = 0;  // ns
-};
-
-// Exact nearest-rank percentiles.
-Summary summarize(std::vector<std::int64_t> v) {
-  Summary s;
-  if (v.empty()) return s;
-  std::sort(v.begin(), v.end());
-  auto rank = [&](double p) {
-    const auto r = static_cast<std::size_t>(std::ceil(p / 100.0 * static_cast<double>(v.size())));
-    return static_cast<double>(v[std::clamp<std::size_t>(r, 1, v.size()) - 1]);
-  };
-  s.n = v.size();
-  s.min = static_cast<double>(v.front());
-  s.max = static_cast<double>(v.back());
-  s.p50 = rank(50);
-  s.p99 = rank(99);
-  s.p999 = rank(99.9);
-  double sum = 0;
-  for (auto x : v) sum += static_cast<double>(x);
-  s.mean = sum / static_cast<double>(v.size());
-  return s;
-}
-
-std::string num(double v) {
-  if (!std::isfinite(v)) return "";
-  char b[40];
-  std::snprintf(b, sizeof b, "%.6g", v);
-  return b;
-}
-
-std::string json_num(double v) { return std::isfinite(v) ? num(v) : "null"; }
-
-std::string json_str(const std::string& s) {
-  std::string o = "\"";
-  for (char ch : s) {
-    if (ch == '"' || ch == '\\') o += '\\';
-    if (static_cast<unsigned char>(ch) < 0x20) continue;
-    o += ch;
-  }
-  return o + "\"";
-}
 
 // Writes `text` to `path` through a temporary file in the same directory and a rename.
 void write_atomic(const fs::path& path, const std::string& text) {
@@ -188,112 +86,23 @@ void write_atomic(const fs::path& path, const std::string& text) {
   fs::rename(tmp, path);
 }
 
-// ---- the real-time thread -------------------------------------------------------------------------------------------
-struct RtThreadInfo {
-  bool fifo = false, pinned = false;
-};
-
-RtThreadInfo run_rt(int cpu, int priority, const std::function<void()>& fn) {
-  RtThreadInfo info;
-  std::thread t([&] {
-    if (cpu >= 0) info.pinned = rt::set_thread_affinity(cpu).ok;
-    info.fifo = rt::configure_sched_fifo(priority).ok;
-    rt::prefault_stack(256 * 1024);
-    fn();
-  });
-  t.join();
-  return info;
-}
-
-// ---- the organ's upward surface and the probe's trajectory ----------------------------------------------------------
-class Surface {
- public:
-  explicit Surface(const rt::ContactModel& m) : m_(m) {
-    for (std::uint32_t t = 0; t < m.num_triangles(); ++t)
-      if (m.triangle_normal(t).z() > 0.05) up_.push_back(t);
-  }
-  bool height(double x, double y, double* z, double* nz = nullptr) const {
-    bool found = false;
-    for (std::uint32_t t : up_) {
-      const bank::Triangle& tr = m_.triangle(t);
-      const V3& a = m_.rest(tr.v[0]);
-      const V3& b = m_.rest(tr.v[1]);
-      const V3& c = m_.rest(tr.v[2]);
-      const double d = (b.x() - a.x()) * (c.y() - a.y()) - (c.x() - a.x()) * (b.y() - a.y());
-      if (std::fabs(d) < 1e-14) continue;
-      const double l1 = ((x - a.x()) * (c.y() - a.y()) - (c.x() - a.x()) * (y - a.y())) / d;
-      const double l2 = ((b.x() - a.x()) * (y - a.y()) - (x - a.x()) * (b.y() - a.y())) / d;
-      const double l0 = 1 - l1 - l2;
-      if (l0 < -1e-9 || l1 < -1e-9 || l2 < -1e-9) continue;
-      const double h = l0 * a.z() + l1 * b.z() + l2 * c.z();
-      if (!found || h > *z) {
-        *z = h;
-        if (nz) *nz = m_.triangle_normal(t).z();
-        found = true;
-      }
-    }
-    return found;
-  }
-
- private:
-  const rt::ContactModel& m_;
-  std::vector<std::uint32_t> up_;
-};
-
-// Surface points (x, y, z) of the trajectory: the ramp's spot repeated, then one loop of the circle.
-struct Path {
-  double cx = 0, cy = 0, hc = 0;
-  std::vector<V3> loop;
-};
-
-Path make_path(const Surface& s, double cx, double cy) {
-  Path p;
-  p.cx = cx, p.cy = cy;
-  if (!s.height(cx, cy, &p.hc)) throw std::runtime_error("no upward surface under the probe's path centre");
-  const auto n = static_cast<std::size_t>(std::lround(2 * M_PI * kPathRadius_m / (kSpeed_m_s * kTick_s)));
-  for (std::size_t k = 0; k < n; ++k) {
-    const double th = 2 * M_PI * static_cast<double>(k) / static_cast<double>(n);
-    const double x = cx + kPathRadius_m * std::cos(th), y = cy + kPathRadius_m * std::sin(th);
-    double z = p.hc;
-    if (!s.height(x, y, &z)) throw std::runtime_error("no upward surface under the probe's path");
-    p.loop.emplace_back(x, y, z);
-  }
-  return p;
-}
-
 // The flattest upward-facing touchable spot (the path's centre), as tensorhap-bench-tick chooses it.
 Path choose_path(const rt::ContactModel& m, const Surface& s) {
-  double best = std::numeric_limits<double>::infinity();
-  V3 best_c = V3::Zero();
-  for (std::uint32_t k = 0; k < m.num_stored(); ++k) {
-    if (m.candidate(k) < 0 || m.normal(k).z() < 0.85) continue;
-    const V3& c = m.rest(k);
-    double hc = 0;
-    if (!s.height(c.x(), c.y(), &hc)) continue;
-    double score = 0;
-    bool ok = true;
-    for (double rad : {kPathRadius_m, kPathRadius_m + 0.006}) {
-      for (int i = 0; i < 24 && ok; ++i) {
-        const double th = 2 * M_PI * i / 24.0;
-        double h = 0, nz = 0;
-        ok = s.height(c.x() + rad * std::cos(th), c.y() + rad * std::sin(th), &h, &nz) && nz > 0.7;
-        score = std::max(score, std::fabs(h - hc));
-      }
-    }
-    if (ok && score < best) best = score, best_c = c;
-  }
-  if (!std::isfinite(best)) throw std::runtime_error("no flat upward-facing touchable spot for the probe's path");
-  return make_path(s, best_c.x(), best_c.y());
+  V3 c = V3::Zero();
+  if (!flattest_spot(
+          m, s, [](const V3&) { return true; }, &c))
+    throw std::runtime_error("no flat upward-facing touchable spot for the probe's path");
+  return make_path(s, c.x(), c.y());
 }
 
 // The probe's tip (sphere centre) at tick k of the trajectory.
 V3 probe_at(const Path& p, double radius_m, double depth_m, std::size_t k) {
   if (k < kRampTicks) {
-    const V3& s = p.loop[0];
+    const V3& s = p.surf[0];
     const double f = static_cast<double>(k + 1) / static_cast<double>(kRampTicks);
     return V3(s.x(), s.y(), s.z() + radius_m + kRampStart_m - f * (kRampStart_m + depth_m));
   }
-  const V3& s = p.loop[(k - kRampTicks) % p.loop.size()];
+  const V3& s = p.surf[(k - kRampTicks) % p.surf.size()];
   return V3(s.x(), s.y(), s.z() + radius_m - depth_m);
 }
 
@@ -304,17 +113,6 @@ bank::Precision parse_prec(const std::string& s) {
   if (s == "float32") return bank::Precision::kFloat32;
   if (s == "float64") return bank::Precision::kFloat64;
   throw std::invalid_argument("precision must be float32 or float64, got '" + s + "'");
-}
-
-const char* law_name(rt::ContactLaw l) {
-  switch (l) {
-    case rt::ContactLaw::kSticky:
-      return "sticky";
-    case rt::ContactLaw::kCoulomb:
-      return "coulomb";
-    default:
-      return "frictionless";
-  }
 }
 
 rt::ContactLaw parse_law(const std::string& s) {
@@ -350,6 +148,20 @@ struct Point {
   }
 };
 
+// The point's contact law and cap, and its sphere probe.
+rt::ContactConfig contact_config(const Point& pt) {
+  rt::ContactConfig cfg;
+  cfg.law = pt.law;
+  cfg.max_points = pt.cap;
+  return cfg;
+}
+
+rt::ToolSpec probe_tool(const Point& pt) {
+  rt::ToolSpec tool;
+  tool.radius_m = pt.radius_m;
+  return tool;
+}
+
 // The error run's record: force per tick, displacements of every stored node at every kDispEvery-th tick.
 struct Trace {
   std::vector<V3> force;
@@ -359,15 +171,11 @@ struct Trace {
 };
 
 Trace error_run(const rt::ContactModel& m, const Path& path, const Point& pt, double depth_m, std::size_t loops) {
-  rt::ContactConfig cfg;
-  cfg.law = pt.law;
-  cfg.max_points = pt.cap;
-  rt::ToolSpec tool;
-  tool.radius_m = pt.radius_m;
-  const rt::ContactSolver solver(m, cfg, std::span<const rt::ToolSpec>(&tool, 1));
+  const rt::ToolSpec tool = probe_tool(pt);
+  const rt::ContactSolver solver(m, contact_config(pt), std::span<const rt::ToolSpec>(&tool, 1));
   auto st = std::make_unique<rt::ContactState>(m);
   Trace tr;
-  const std::size_t n = kRampTicks + loops * path.loop.size();
+  const std::size_t n = kRampTicks + loops * path.surf.size();
   for (std::size_t k = 0; k < n; ++k) {
     rt::ToolPose pose;
     pose.tip_m = probe_at(path, pt.radius_m, depth_m, k);
@@ -420,21 +228,6 @@ Errors compare(const Trace& got, const Trace& ref, double push_m) {
   return e;
 }
 
-struct Rig {
-  std::unique_ptr<rt::Device> device;
-  rt::Mat3 J = rt::Mat3::Identity();
-  rt::Mat3 R = rt::Mat3::Identity();  // scene from device
-};
-
-Rig make_rig() {
-  Rig r;
-  r.device = rt::make_device(rt::default_phantom_config());
-  V3 x;
-  r.device->forward(V3::Zero(), &x, &r.J);
-  r.R << 1, 0, 0, 0, 0, -1, 0, 1, 0;
-  return r;
-}
-
 struct Timed {
   Summary t;
   double points_mean = 0, near_mean = 0, iterations_mean = 0;
@@ -445,19 +238,15 @@ struct Timed {
 // The timed run: as tensorhap-bench-tick's Part 1 (one tool here), on the same trajectory, repeated.
 Timed timed_run(const rt::ContactModel& m, const Path& path, const Point& pt, double depth_m, std::size_t warmup,
                 std::size_t ticks, const Rig& rig, int cpu) {
-  rt::ContactConfig cfg;
-  cfg.law = pt.law;
-  cfg.max_points = pt.cap;
-  rt::ToolSpec tool;
-  tool.radius_m = pt.radius_m;
-  const rt::ContactSolver solver(m, cfg, std::span<const rt::ToolSpec>(&tool, 1));
+  const rt::ToolSpec tool = probe_tool(pt);
+  const rt::ContactSolver solver(m, contact_config(pt), std::span<const rt::ToolSpec>(&tool, 1));
   auto st = std::make_unique<rt::ContactState>(m);
   rt::SafetyConfig scfg;
   scfg.workspace_min_m = V3::Constant(-1.0);
   scfg.workspace_max_m = V3::Constant(1.0);
   rt::Safety safety(scfg);
   const V3 home(path.cx, path.cy, path.hc + 0.015);
-  const std::size_t n = kRampTicks + path.loop.size();
+  const std::size_t n = kRampTicks + path.surf.size();
   std::vector<rt::ToolPose> poses(n);
   std::vector<V3> x_dev(n), v_dev(n);
   for (std::size_t k = 0; k < n; ++k) {
@@ -467,7 +256,7 @@ Timed timed_run(const rt::ContactModel& m, const Path& path, const Point& pt, do
   }
   for (std::size_t k = 0; k + 1 < n; ++k) v_dev[k] = (x_dev[k + 1] - x_dev[k]) / kTick_s;
   // After the ramp the loop repeats: tick k >= n maps to kRampTicks + (k - kRampTicks) % loop.
-  auto index = [&](std::size_t k) { return k < n ? k : kRampTicks + (k - kRampTicks) % path.loop.size(); };
+  auto index = [&](std::size_t k) { return k < n ? k : kRampTicks + (k - kRampTicks) % path.surf.size(); };
   std::vector<std::int64_t> samples;
   samples.reserve(ticks);
   double points = 0, near = 0, iters = 0, sink = 0;
@@ -829,7 +618,7 @@ int main(int argc, char** argv) {
     if (!no_probe) {
       path = have_center ? make_path(surf, cx, cy) : choose_path(*ref_bank.model, surf);
       std::printf("  path     circle r %.0f mm around (%.4f, %.4f) m, surface z %.4f m; press %.2f mm; %zu ticks\n",
-                  1e3 * kPathRadius_m, path.cx, path.cy, path.hc, depth_mm, kRampTicks + loops * path.loop.size());
+                  1e3 * kPathRadius_m, path.cx, path.cy, path.hc, depth_mm, kRampTicks + loops * path.surf.size());
     }
 
     std::map<decltype(def.key()), Trace> traces;
@@ -968,7 +757,7 @@ int main(int argc, char** argv) {
       o << "  \"trajectory\": {\"center_m\": [" << num(path.cx) << ", " << num(path.cy) << ", " << num(path.hc)
         << "], \"circle_radius_m\": " << num(kPathRadius_m) << ", \"speed_m_s\": " << num(kSpeed_m_s)
         << ", \"ramp_ticks\": " << kRampTicks << ", \"depth_m\": " << num(depth_m)
-        << ", \"ticks\": " << (kRampTicks + loops * path.loop.size()) << "},\n";
+        << ", \"ticks\": " << (kRampTicks + loops * path.surf.size()) << "},\n";
       o << "  \"timed\": {\"ticks\": " << (no_ticks ? 0 : ticks) << ", \"warmup\": " << warmup << "},\n  \"points\": [";
       for (std::size_t i = 0; i < rows.size(); ++i) {
         const Row& r = rows[i];

@@ -52,20 +52,19 @@ if run unit ",+sys_nice,+ipc_lock" && grep -q "running: SCHED_FIFO 80, .*memory 
 else
   cat "$tmp/unit.log"; echo "FAIL: the unit's capabilities are not enough for the real-time set-up"; fail=1
 fi
-# Each refusal must be for the missing capability, not for anything else (an unreadable file refuses too).
-if run nonice ",+ipc_lock" "--rtprio=0:0"; then
-  cat "$tmp/nonice.log"; echo "FAIL: enforce ran without CAP_SYS_NICE"; fail=1
-elif ! grep -q "real-time setup refused.*SCHED_FIFO.*CAP_SYS_NICE" "$tmp/nonice.log"; then
-  cat "$tmp/nonice.log"; echo "FAIL: without CAP_SYS_NICE it stopped, but not for SCHED_FIFO"; fail=1
-else
-  echo "without CAP_SYS_NICE: refused: $(grep -m1 'real-time setup refused' "$tmp/nonice.log")"
-fi
-if run nolock ",+sys_nice" "--memlock=65536:65536"; then
-  cat "$tmp/nolock.log"; echo "FAIL: enforce ran without CAP_IPC_LOCK under a 64 kB memlock limit"; fail=1
-elif ! grep -q "real-time setup refused.*mlockall.*CAP_IPC_LOCK" "$tmp/nolock.log"; then
-  cat "$tmp/nolock.log"; echo "FAIL: without CAP_IPC_LOCK it stopped, but not for mlockall"; fail=1
-else
-  echo "without CAP_IPC_LOCK (memlock 64 kB): refused: $(grep -m1 'real-time setup refused' "$tmp/nolock.log")"
-fi
+# refused NAME CAPS LIMITS PATTERN WHAT: enforce must refuse to start, and for the missing capability (PATTERN in
+# its message), not for anything else (an unreadable file refuses too).
+refused() {
+  local name=$1 caps=$2 lim=$3 pattern=$4 what=$5
+  if run "$name" "$caps" "$lim"; then
+    cat "$tmp/$name.log"; echo "FAIL: enforce ran $what"; fail=1
+  elif ! grep -q "real-time setup refused.*$pattern" "$tmp/$name.log"; then
+    cat "$tmp/$name.log"; echo "FAIL: $what it stopped, but not for $pattern"; fail=1
+  else
+    echo "$what: refused: $(grep -m1 'real-time setup refused' "$tmp/$name.log")"
+  fi
+}
+refused nonice ",+ipc_lock" "--rtprio=0:0" "SCHED_FIFO.*CAP_SYS_NICE" "without CAP_SYS_NICE"
+refused nolock ",+sys_nice" "--memlock=65536:65536" "mlockall.*CAP_IPC_LOCK" "without CAP_IPC_LOCK (memlock 64 kB)"
 [ "$fail" = 0 ] && echo "deploy caps: all checks passed"
 exit "$fail"

@@ -99,21 +99,7 @@ std::string error_of(F&& f) {
 
 inline bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
 
-/// gmsh from $TENSORHAP_GMSH, else "gmsh" on $PATH; empty when there is none.
-inline fs::path find_gmsh() {
-  if (const char* g = std::getenv("TENSORHAP_GMSH"); g && *g) return fs::exists(g) ? fs::path(g) : fs::path();
-  const char* path = std::getenv("PATH");
-  if (!path) return {};
-  std::stringstream ss(path);
-  std::string dir;
-  while (std::getline(ss, dir, ':')) {
-    if (dir.empty()) continue;
-    const fs::path p = fs::path(dir) / "gmsh";
-    std::error_code ec;
-    if (fs::is_regular_file(p, ec) && access(p.c_str(), X_OK) == 0) return p;
-  }
-  return {};
-}
+using fixtures::find_gmsh;
 
 /// Runs gmsh -3 on `geo` with -setnumber h; "" on success, else what went wrong.
 inline std::string run_gmsh(const fs::path& gmsh, const fs::path& geo, double h, const fs::path& out) {

@@ -77,22 +77,7 @@ std::vector<double> mesh_sizes() {
   return out;
 }
 
-// gmsh from $TENSORHAP_GMSH, else the first executable "gmsh" on $PATH; empty when there is none.
-fs::path find_gmsh() {
-  if (const char* g = std::getenv("TENSORHAP_GMSH"); g && *g) return fs::exists(g) ? fs::path(g) : fs::path();
-  const char* path = std::getenv("PATH");
-  if (!path) return {};
-  std::stringstream ss(path);
-  std::string dir;
-  while (std::getline(ss, dir, ':')) {
-    if (dir.empty()) continue;
-    const fs::path p = fs::path(dir) / "gmsh";
-    std::error_code ec;
-    const auto st = fs::status(p, ec);
-    if (!ec && fs::is_regular_file(st) && (st.permissions() & fs::perms::owner_exec) != fs::perms::none) return p;
-  }
-  return {};
-}
+using fixtures::find_gmsh;
 
 std::string quoted(const fs::path& p) { return "'" + p.string() + "'"; }
 

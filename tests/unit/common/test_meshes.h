@@ -6,10 +6,12 @@
 #include <Eigen/Dense>
 #include <array>
 #include <cstdint>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
 #include <random>
+#include <sstream>
 #include <string>
 
 #include "tensorhap/mesh/mesh.h"
@@ -132,6 +134,23 @@ inline std::uint32_t box_node(int nx, int ny, int i, int j, int k) {
 inline std::string read_text(const std::filesystem::path& p) {
   std::ifstream f(p, std::ios::binary);
   return std::string(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>());
+}
+
+/// gmsh from $TENSORHAP_GMSH, else the first executable "gmsh" on $PATH; empty when there is none.
+inline std::filesystem::path find_gmsh() {
+  namespace fs = std::filesystem;
+  if (const char* g = std::getenv("TENSORHAP_GMSH"); g && *g) return fs::exists(g) ? fs::path(g) : fs::path();
+  const char* path = std::getenv("PATH");
+  if (!path) return {};
+  std::stringstream ss(path);
+  std::string dir;
+  while (std::getline(ss, dir, ':')) {
+    if (dir.empty()) continue;
+    const fs::path p = fs::path(dir) / "gmsh";
+    std::error_code ec;
+    if (fs::is_regular_file(p, ec) && access(p.c_str(), X_OK) == 0) return p;
+  }
+  return {};
 }
 
 }  // namespace tensorhap::fixtures
