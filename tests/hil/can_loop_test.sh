@@ -15,10 +15,28 @@ export TMPDIR=$work
 # The recording and the programs' logs stay in the build tree (test artefacts).
 out=$build/hil-artifacts/can-$scenario
 mkdir -p "$build/hil-artifacts"
-status=0
-"$src/tests/hil/uml_run.sh" --timeout 150 -- \
-  "$src/tests/hil/can_loop_guest.sh" "$scenario" "$build" "$src" "$work/liver.bank" "$out" "${TH_HIL_RATE:-100}" \
-  < /dev/null || status=$?
+run_guest() {
+  status=0
+  "$src/tests/hil/uml_run.sh" --timeout 150 -- \
+    "$src/tests/hil/can_loop_guest.sh" "$scenario" "$build" "$src" "$work/liver.bank" "$out" "${TH_HIL_RATE:-100}" \
+    < /dev/null || status=$?
+}
+# The whole guest stalled: every drive's heartbeat lost at the same millisecond (the drives run in one process next
+# to tensorhapd in a user-mode Linux on a shared host). A drive that really stops is one node, at its own time.
+guest_stalled() {
+  local line times
+  line=$(grep -m1 '^  rig can: .*heartbeat lost' "$out/daemon.out" 2>/dev/null) || return 1
+  times=$(grep -o '\[node [0-9]*: [^]]* at [0-9]* ms\]' <<< "$line" | sed 's/.* at \([0-9]*\) ms\]/\1/' | sort -u)
+  [ "$(grep -c 'heartbeat lost' <<< "$(grep -o '\[node [^]]*\]' <<< "$line")")" -ge 2 ] && [ "$(wc -l <<< "$times")" = 1 ]
+}
+run_guest
+# Only for the scenarios that must run without a fault, and only once: a retried run must pass on its own.
+if [ $status != 0 ] && { [ "$scenario" = startup ] || [ "$scenario" = garbage ]; } && guest_stalled; then
+  echo "RETRY: the guest stalled (every drive's heartbeat lost at once: $(grep -m1 '^  rig can:' "$out/daemon.out" |
+    grep -o '\[node [^]]*\]' | tr '\n' ' ')); its artefacts are in $out-stalled; running the scenario once more"
+  rm -rf "$out-stalled"; mv "$out" "$out-stalled"
+  run_guest
+fi
 # On the host, from the recording alone: the torque commands on the bus against the in-process controller fed with
 # the bus's feedback (hil_can_replay), for the scenarios whose loop runs without faults.
 case "$scenario" in
