@@ -177,9 +177,10 @@ function onDisp(buf, head, off) {
 function applyDisplacements() {
   let maxDisp = 0;
   for (const p of patches.values()) maxDisp = Math.max(maxDisp, p.maxDisp);
-  // A scale that only steps in 1-2-5 increments, so colours do not flicker with every small change.
-  colorScale_m = niceCeil(Math.max(maxDisp, 0.5e-3));
-  $('legend-max').textContent = `${(colorScale_m * 1e3).toPrecision(2)} mm`;
+  // A scale that steps through round values (at most a third apart), so colours do not flicker with every small
+  // change and the deepest point always lies in the warm quarter of the map (above 3/4 of the scale).
+  colorScale_m = colourScaleCeil(Math.max(maxDisp, 0.5e-3));
+  $('legend-max').textContent = `${Number((colorScale_m * 1e3).toPrecision(3))} mm`;
   let cool = 0, warm = 0, n = 0;
   for (const p of patches.values()) {
     const pos = p.mesh.geometry.attributes.position, col = p.mesh.geometry.attributes.color;
@@ -200,9 +201,11 @@ function applyDisplacements() {
   probe.colours = { cool: cool / Math.max(1, n), warm: warm / Math.max(1, n), n, scale_m: colorScale_m };
 }
 
-function niceCeil(v) {
+// The smallest of 1, 1.25, 1.5, 2, 2.5, 3, 4, 5, 6, 7.5, 10 (× a power of ten) that is at least v. Neighbours are at
+// most 4/3 apart, so v / scale > 3/4.
+function colourScaleCeil(v) {
   const e = Math.pow(10, Math.floor(Math.log10(v)));
-  for (const m of [1, 2, 5, 10]) if (v <= m * e * (1 + 1e-9)) return m * e;
+  for (const m of [1, 1.25, 1.5, 2, 2.5, 3, 4, 5, 6, 7.5, 10]) if (v <= m * e * (1 + 1e-9)) return m * e;
   return 10 * e;
 }
 

@@ -44,7 +44,9 @@ if(NODE AND CHROMIUM)
            COMMAND ${NODE} ${CMAKE_CURRENT_SOURCE_DIR}/viz_browser_test.mjs --viz $<TARGET_FILE:tensorhap-viz>
                    --mklog $<TARGET_FILE:tensorhap-viz-mklog> --chromium ${CHROMIUM}
                    --node-modules ${TENSORHAP_VIZ_NODE_MODULES} --out ${_artifacts})
-  set_tests_properties(viz_browser_test PROPERTIES LABELS "integration;browser" TIMEOUT 180)
+  # The two browser tests never run together: each renders WebGL on the CPU (SwiftShader), and two of them with the
+# live session's real-time loop are more than two cores give a frame rate to check against.
+set_tests_properties(viz_browser_test PROPERTIES LABELS "integration;browser" TIMEOUT 180 RESOURCE_LOCK browser)
 else()
   message(STATUS "viz_browser_test: needs node and chromium (scripts/setup installs them); not added")
 endif()
@@ -56,5 +58,6 @@ find_program(LCM_LOGGER lcm-logger)
 if(NODE AND CHROMIUM AND LCM_LOGGER AND TARGET tensorhap-bridge)
   add_test(NAME viz_e2e_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/viz_e2e_test.sh ${PROJECT_BINARY_DIR}
                                      ${PROJECT_SOURCE_DIR})
-  set_tests_properties(viz_e2e_test PROPERTIES LABELS "integration;browser" TIMEOUT 180 SKIP_RETURN_CODE 77)
+  set_tests_properties(viz_e2e_test PROPERTIES LABELS "integration;browser" TIMEOUT 180 SKIP_RETURN_CODE 77
+                     RESOURCE_LOCK browser)
 endif()
