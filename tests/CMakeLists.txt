@@ -16,6 +16,9 @@ function(th_test name)
   endif()
   add_test(NAME ${name} COMMAND ${name})
   set_tests_properties(${name} PROPERTIES LABELS "${T_LABELS}")
+  if("unit" IN_LIST T_LABELS)
+    set_property(GLOBAL APPEND PROPERTY TENSORHAP_UNIT_TEST_TARGETS ${name})
+  endif()
 endfunction()
 
 add_subdirectory(unit)
@@ -53,3 +56,9 @@ if(TARGET lcm_java_types)
   set_tests_properties(lcm_java_types_build PROPERTIES LABELS "integration" FIXTURES_SETUP lcm_java_types)
   set_tests_properties(bridge_lcm PROPERTIES FIXTURES_REQUIRED lcm_java_types)
 endif()
+
+# Every unit-labelled test binary (and, through its own dependencies, what it runs, such as tensorhap-build): the
+# sanitizer pass (scripts/fuzz --unit-tests) builds this target instead of the daemons, the viewer and the HIL tools.
+get_property(_unit_targets GLOBAL PROPERTY TENSORHAP_UNIT_TEST_TARGETS)
+add_custom_target(tensorhap_unit_tests)
+add_dependencies(tensorhap_unit_tests ${_unit_targets})
