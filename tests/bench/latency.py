@@ -115,22 +115,36 @@ def machine():
             "loadavg_start": read_file("/proc/loadavg")}
 
 
+# A benchmark measures the tail; it must not stop at it. The overrun fault (a streak of overruns latches it, the
+# force goes to zero and tensorhapd exits 2) is set out of reach: a 4 kHz run on a VM whose timer stalls for 2.5 ms
+# meets the rig file's streak of 3. Every run still reports its overruns and skipped deadlines.
+OVERRUN_FAULT_STREAK = 1_000_000_000
+
+
 def rig_config(src, rate, cpu, priority, telemetry, out_path):
-    """A copy of the rig config with the [realtime] rate, CPU and priority and a telemetry name of our own."""
-    section, out, seen = None, [], set()
+    """A copy of the rig config with the [realtime] rate, CPU and priority, the overrun fault out of reach, and a
+    telemetry name of our own."""
+    section, out, seen, realtime_at = None, [], set(), None
     for line in open(src).read().splitlines():
         m = re.match(r"^\s*\[([^\]]+)\]\s*(#.*)?$", line)
         if m:
             section = m.group(1).strip()
+            if section == "realtime":
+                realtime_at = len(out)
         key = re.match(r"^\s*([A-Za-z_]+)\s*=", line)
-        if key and section == "realtime" and key.group(1) in ("rate_hz", "cpu", "priority"):
-            v = {"rate_hz": f"{rate:.1f}", "cpu": str(cpu), "priority": str(priority)}[key.group(1)]
+        if key and section == "realtime" and key.group(1) in ("rate_hz", "cpu", "priority", "overrun_fault_streak"):
+            v = {"rate_hz": f"{rate:.1f}", "cpu": str(cpu), "priority": str(priority),
+                 "overrun_fault_streak": str(OVERRUN_FAULT_STREAK)}[key.group(1)]
             line = f"{key.group(1)} = {v}"
             seen.add(key.group(1))
         if key and section == "telemetry" and key.group(1) == "name":
             line = f'name = "{telemetry}"'
             seen.add("telemetry")
         out.append(line)
+    if "overrun_fault_streak" in seen:
+        seen.remove("overrun_fault_streak")
+    elif realtime_at is not None:
+        out.insert(realtime_at + 1, f"overrun_fault_streak = {OVERRUN_FAULT_STREAK}")
     if seen != {"rate_hz", "cpu", "priority", "telemetry"}:
         fail(f"{src}: expected [realtime] rate_hz, cpu, priority and [telemetry] name to override, found "
              f"only {sorted(seen)}")
