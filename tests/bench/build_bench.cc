@@ -39,8 +39,10 @@
 namespace fs = std::filesystem;
 using namespace tensorhap;
 
+using tensorhap::bench::json_str;
 using tensorhap::bench::machine;
 using tensorhap::bench::Machine;
+using tensorhap::bench::num;
 
 namespace {
 
@@ -293,22 +295,6 @@ Baseline run_baseline(const scene::Model& model, double fraction, const bank::Ba
 }
 
 // ---- output -------------------------------------------------------------------------------------------------------
-std::string json_str(const std::string& s) {
-  std::string o = "\"";
-  for (char ch : s) {
-    if (ch == '"' || ch == '\\') o += '\\';
-    if (static_cast<unsigned char>(ch) < 0x20) continue;
-    o += ch;
-  }
-  return o + "\"";
-}
-
-std::string num(double v) {
-  char b[40];
-  std::snprintf(b, sizeof b, "%.6g", v);
-  return b;
-}
-
 void make_parent(const std::string& path) {
   const fs::path p = fs::path(path).parent_path();
   if (!p.empty()) fs::create_directories(p);
