@@ -47,4 +47,8 @@ th_rt_lib(device     DEPS Eigen3::Eigen)
 th_rt_lib(safety     DEPS tensorhap::rt_device Eigen3::Eigen)
 th_rt_lib(loop       DEPS Threads::Threads PRIVATE_DEPS rt)
 th_rt_lib(contact    DEPS tensorhap::bank Eigen3::Eigen PRIVATE_DEPS ccd)
+# The dense kernels (rt/contact/src/kernels.cc) mark their reductions `omp simd`: vectorized, without OpenMP's
+# run-time library (no threads, nothing that allocates or blocks).
+set(TENSORHAP_SIMD_FLAGS -fopenmp-simd CACHE INTERNAL "")
+target_compile_options(tensorhap_rt_contact PRIVATE ${TENSORHAP_SIMD_FLAGS})
 th_rt_lib(controller DEPS tensorhap::rt_contact tensorhap::rt_safety tensorhap::rt_device tensorhap::rt_loop)

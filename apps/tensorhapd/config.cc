@@ -106,6 +106,12 @@ std::string join(const std::set<std::string>& names) {
 
 std::string dotted(const std::string& table, const std::string& key) { return table.empty() ? key : table + "." + key; }
 
+std::string fmt_num(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%g", v);
+  return b;
+}
+
 void reject_unknown(const Ctx& c, const toml::table& t, const std::string& table_name,
                     std::initializer_list<const char*> allowed) {
   const std::set<std::string> ok(allowed.begin(), allowed.end());
@@ -269,7 +275,7 @@ std::unique_ptr<rt::Device> parse_device(Ctx& c, const toml::table& root, rt::De
   const toml::table* t = opt_table(c, root, "", "device");
   rt::DeviceKind kind = rt::DeviceKind::kPhantom;
   if (t) {
-    reject_unknown(c, *t, "device", {"kind", "phantom", "gantry", "transmission", "limits"});
+    reject_unknown(c, *t, "device", {"kind", "phantom", "gantry", "transmission", "limits", "max_stiffness_N_per_m"});
     if (const toml::node* k = t->get("kind")) {
       kind =
           choice(c, *k, "device.kind", {"phantom", "gantry"}) == 0 ? rt::DeviceKind::kPhantom : rt::DeviceKind::kGantry;
@@ -303,6 +309,15 @@ std::unique_ptr<rt::Device> parse_device(Ctx& c, const toml::table& root, rt::De
       reject_unknown(c, *tr, n, {"gear_ratio", "direction"});
       opt(c, *tr, n, "gear_ratio", &d->transmission.gear_ratio);
       opt(c, *tr, n, "direction", &d->transmission.direction);
+    }
+    if (const toml::node* k = t->get("max_stiffness_N_per_m")) {
+      opt(c, *t, "device", "max_stiffness_N_per_m", &d->max_stiffness_N_per_m);
+      const double ceiling = rt::max_stiffness_ceiling(kind);
+      if (!(d->max_stiffness_N_per_m > 0) || !(d->max_stiffness_N_per_m <= ceiling))
+        c.fail(*k, "device.max_stiffness_N_per_m",
+               "must be in (0, " + fmt_num(ceiling) + "] N/m (the " +
+                   (kind == rt::DeviceKind::kPhantom ? "phantom" : "gantry") + "'s ceiling), got " +
+                   fmt_num(d->max_stiffness_N_per_m));
     }
     if (const toml::table* l = opt_table(c, *t, "device", "limits")) {
       const std::string n = "device.limits";
@@ -379,10 +394,11 @@ void parse_safety(Ctx& c, const toml::table& root, rt::DeviceKind kind, rt::Safe
     opt_int(c, *t, n, "rig_timeout_ticks", &s->rig_timeout_ticks);
     if (const toml::table* p = opt_table(c, *t, n, "passivity")) {
       const std::string pn = "safety.passivity";
-      reject_unknown(c, *p, pn, {"enabled", "max_damping_Ns_per_m", "min_speed_m_s"});
+      reject_unknown(c, *p, pn, {"enabled", "max_damping_Ns_per_m", "min_speed_m_s", "device_friction_N"});
       opt(c, *p, pn, "enabled", &s->passivity.enabled);
       opt(c, *p, pn, "max_damping_Ns_per_m", &s->passivity.max_damping_Ns_per_m);
       opt(c, *p, pn, "min_speed_m_s", &s->passivity.min_speed_m_s);
+      opt(c, *p, pn, "device_friction_N", &s->passivity.device_friction_N);
     }
   }
   try {
@@ -397,17 +413,23 @@ void parse_contact(Ctx& c, const toml::table& root, rt::ContactConfig* k) {
   const toml::table* t = opt_table(c, root, "", "contact");
   if (t) {
     const std::string n = "contact";
-    reject_unknown(c, *t, n, {"law", "mu", "max_points", "max_iterations", "regularization", "tip_points"});
+    reject_unknown(c, *t, n,
+                   {"law", "mu", "sticky_mu", "max_points", "max_iterations", "regularization", "face_compliance",
+                    "footprint_samples", "entry_ticks", "budget_us"});
     if (const toml::node* l = t->get("law")) {
       const int i = choice(c, *l, "contact.law", {"sticky", "frictionless", "coulomb"});
       k->law = i == 0 ? rt::ContactLaw::kSticky : i == 1 ? rt::ContactLaw::kFrictionless : rt::ContactLaw::kCoulomb;
       c.given("contact.law", *l);
     }
     opt(c, *t, n, "mu", &k->mu);
+    opt(c, *t, n, "sticky_mu", &k->sticky_mu);
     opt_int(c, *t, n, "max_points", &k->max_points);
     opt_int(c, *t, n, "max_iterations", &k->max_iterations);
     opt(c, *t, n, "regularization", &k->regularization);
-    opt(c, *t, n, "tip_points", &k->tip_points);
+    opt(c, *t, n, "face_compliance", &k->face_compliance);
+    opt(c, *t, n, "footprint_samples", &k->footprint_samples);
+    opt_int(c, *t, n, "entry_ticks", &k->entry_ticks);
+    opt(c, *t, n, "budget_us", &k->budget_us);
   }
   try {
     k->validate();
@@ -803,9 +825,13 @@ rt::ControllerConfig controller_config(const RigConfig& rig, const SceneTools& t
   return cc;
 }
 
-std::vector<rt::ToolSpec> tool_specs(const SceneTools& tools) {
+std::vector<rt::ToolSpec> tool_specs(const SceneTools& tools, const RigConfig& rig) {
   std::vector<rt::ToolSpec> specs;
-  for (const ToolConfig& t : tools.tools) specs.push_back(t.spec);
+  for (const ToolConfig& t : tools.tools) {
+    specs.push_back(t.spec);
+    // A tool on the handle is coupled to it through the device's stiffest stable spring; a fixed tool is where it is.
+    if (t.mount.kind == rt::ToolMount::Kind::kDevice) specs.back().coupling_N_per_m = rig.device.max_stiffness_N_per_m;
+  }
   return specs;
 }
 

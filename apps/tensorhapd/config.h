@@ -37,7 +37,7 @@ struct RigConfig {
   rt::RtConfig realtime;      ///< [realtime]
   rt::DeviceConfig device;    ///< [device] kind = "phantom" | "gantry", [device.phantom] / [device.gantry]
   rt::SafetyConfig safety;    ///< [safety], [safety.passivity]
-  rt::ContactConfig contact;  ///< [contact] law, mu, max_points, max_iterations, regularization, tip_points
+  rt::ContactConfig contact;  ///< [contact] law, mu, max_points, max_iterations, regularization, footprint_samples
   rt::Mat3 R_scene_device = rt::Mat3::Identity();  ///< [mount] rotation (3x3 rows) or rotation_deg about z
   rt::Vec3 t_scene_device_m = rt::Vec3::Zero();    ///< [mount] translation_m
   std::string rig_kind = "sim";                    ///< [rig] kind = "sim" | "can"
@@ -72,6 +72,7 @@ inline rt::TelemetryConfig contacts_telemetry(const rt::TelemetryConfig& tick_te
   return c;
 }
 /// The tools' shapes in order, as rt::ContactSolver takes them.
-std::vector<rt::ToolSpec> tool_specs(const SceneTools& tools);
+/// Tools on the handle are coupled to it with the device's max_stiffness_N_per_m (rt::ToolSpec::coupling_N_per_m).
+std::vector<rt::ToolSpec> tool_specs(const SceneTools& tools, const RigConfig& rig);
 
 }  // namespace tensorhap::daemon

@@ -218,14 +218,9 @@ int run(int argc, char** argv) {
   const bank::Bank bank = bank::Bank::open(bank_path, /*populate=*/true);
   check_bank_fresh(bank, scene_path);
   const rt::ContactModel model(bank);
-  std::vector<rt::ToolSpec> specs;
-  rt::ControllerConfig cc;
-  cc.R_scene_device = cfg.R_scene_device;
-  cc.t_scene_device_m = cfg.t_scene_device_m;
-  for (std::size_t i = 0; i < scene_tools.tools.size(); ++i) {
-    specs.push_back(scene_tools.tools[i].spec);
-    cc.mounts[i] = scene_tools.tools[i].mount;
-  }
+  // The same helpers the tests and the HIL replay use: tools coupled to the handle, mounts, frame.
+  const std::vector<rt::ToolSpec> specs = daemon::tool_specs(scene_tools, cfg);
+  const rt::ControllerConfig cc = daemon::controller_config(cfg, scene_tools);
   const rt::ContactSolver solver(model, cfg.contact, specs);
   const std::unique_ptr<rt::Device> device = rt::make_device(cfg.device);
   std::unique_ptr<rt::Rig> rig_owner;

@@ -5,8 +5,8 @@
 // and float64 (the same blocks). A sphere probe slides along a 4 mm-radius circle at 5 cm/s (50 um per 1 kHz tick: the
 // contact set really changes) at a constant press depth below the rest surface; a fixed capsule (the scene's retractor)
 // rests on the surface elsewhere with a couple of points in every case ("2 tools"). Probe radius and press depth are
-// searched programmatically for steady contact sets of about 1, 4 and 16 probe points. Each measured tick times, with
-// clock_gettime(CLOCK_MONOTONIC) around them, ContactSolver::step + the force sum (scene -> device frame) +
+// searched programmatically for steady contact sets of about 1, 4, 16 and 64 probe points. Each measured tick times,
+// with clock_gettime(CLOCK_MONOTONIC) around them, ContactSolver::step + the force sum (scene -> device frame) +
 // Safety::filter_force + J^T F + motor torques + Safety::filter_torque, for the frictionless, coulomb and sticky laws,
 // after a warm-up, back to back on a SCHED_FIFO thread pinned to CPU 1 when permitted (hot caches: Part 2 gives the
 // paced figures). Baselines in the same run: each case against the 1-point case of its law, float64 against float32,
@@ -18,12 +18,14 @@
 // (rt-tests) with the same priority, interval and CPU and as many loops. Both are printed side by side with the
 // ratio. --load runs a CPU + cache load on the other core during both.
 //
-// Timings and goal verdicts (median <= 5 us, p99.9 <= 25 us) are printed, never asserted; the exit status is
-// non-zero only on errors.
+// Timings and issue 14's goal verdicts (ratios within the run: ~16 points' p50 <= 3 x the frictionless ~1-point p50,
+// ~64 points' <= 6 x; every p99.9 <= 2 x the fixed 15 us task's; no capped or unconverged tick) are printed, never
+// asserted; the exit status is non-zero only on errors. Every case also reports its contact work (the budget's
+// units) and what 1000 units cost here.
 //
 //   tensorhap-bench-tick [--scene config/scenes/liver_fine.toml] [--ticks 20000] [--warmup 2000]
 //                        [--search-ticks 250] [--jitter-seconds 10] [--rates 1000,4000] [--no-cyclictest]
-//                        [--no-float64] [--load] [--laws frictionless,coulomb,sticky] [--cases 1,4,16]
+//                        [--no-float64] [--load] [--laws frictionless,coulomb,sticky] [--cases 1,4,16,64]
 //                        [--csv out.csv] [--json out.json]
 #include <sched.h>
 #include <signal.h>
@@ -70,10 +72,12 @@ using namespace tensorhap::bench;
 
 namespace {
 
-constexpr double kGoalMedianNs = 5000;
-constexpr double kGoalP999Ns = 25000;
+// Issue 14's goals, as ratios within one run (this machine's absolute times are noise): every law's ~16-point
+// p50 <= 3 x the frictionless ~1-point p50 and ~64 points <= 6 x; every case's p99.9 <= 2 x the fixed 15 us task's
+// p99.9 (the machine floor); no capped and no unconverged tick.
+constexpr double kGoalRatio16 = 3.0, kGoalRatio64 = 6.0, kGoalFloorRatio = 2.0;
 
-bool goal_met(const Summary& s) { return s.p50 <= kGoalMedianNs && s.p999 <= kGoalP999Ns; }
+double goal_p50_ratio(int target) { return target >= 64 ? kGoalRatio64 : target >= 16 ? kGoalRatio16 : 0.0; }
 
 std::string us(double ns) {
   char b[32];
@@ -124,24 +128,29 @@ struct Counts {
   double probe_mean = 0, other_mean = 0, probe_sd = 0;
   double near_mean = 0, slots_mean = 0, iterations_mean = 0;  // near nodes, slots in use, active-set passes
   int probe_min = 0, probe_max = 0;
-  std::uint64_t not_converged = 0, cap = 0, ill = 0, truncated = 0, failed = 0;
+  std::uint64_t not_converged = 0, cap = 0, ill = 0, truncated = 0, failed = 0, over_budget = 0, slip_limited = 0;
+  double work_mean = 0, work_max = 0;  // ContactState::work (units, rt::kWorkPerUs per us on the reference machine)
 };
 
 struct PointTally {
-  double sum = 0, sum2 = 0, other = 0, near = 0, slots = 0, iterations = 0;
+  double sum = 0, sum2 = 0, other = 0, near = 0, slots = 0, iterations = 0, work = 0, work_max = 0;
   int mn = std::numeric_limits<int>::max(), mx = 0;
-  std::uint64_t n = 0, not_converged = 0, cap = 0, ill = 0, truncated = 0, failed = 0;
+  std::uint64_t n = 0, not_converged = 0, cap = 0, ill = 0, truncated = 0, failed = 0, over_budget = 0,
+                slip_limited = 0;
   void add(const rt::ContactState& s) {
     const int k = s.tools[0].num_points;
     sum += k, sum2 += static_cast<double>(k) * k, other += s.tools[1].num_points;
     mn = std::min(mn, k), mx = std::max(mx, k), ++n;
-    near += s.num_near_nodes, iterations += s.iterations;
-    for (const auto& sl : s.slots) slots += sl.refs > 0;
+    near += s.num_near, iterations += s.iterations;
+    slots += s.num_slots;
     not_converged += (s.status & rt::kNotConverged) != 0;
     cap += (s.status & rt::kCapReached) != 0;
     ill += (s.status & rt::kIllConditioned) != 0;
     truncated += (s.status & rt::kNearTruncated) != 0;
     failed += (s.status & rt::kSolveFailed) != 0;
+    over_budget += (s.status & rt::kOverBudget) != 0;
+    slip_limited += (s.status & rt::kSlipLimited) != 0;
+    work += s.work, work_max = std::max(work_max, s.work);
   }
   Counts counts() const {
     Counts c;
@@ -152,6 +161,8 @@ struct PointTally {
     c.probe_sd = std::sqrt(std::max(0.0, sum2 / dn - c.probe_mean * c.probe_mean));
     c.probe_min = mn, c.probe_max = mx;
     c.not_converged = not_converged, c.cap = cap, c.ill = ill, c.truncated = truncated, c.failed = failed;
+    c.over_budget = over_budget, c.slip_limited = slip_limited;
+    c.work_mean = work / dn, c.work_max = work_max;
     return c;
   }
 };
@@ -167,7 +178,7 @@ Counts pilot(const Scenario& sc, rt::ContactLaw law, std::size_t ticks, std::siz
     const auto p = poses_at(sc, k, probe_active);
     solver.step(p, st.get());
     if (k >= settle) tally.add(*st);
-    if (st->tools[0].num_points >= 28) break;  // at the cap (32 points, all tools): more than any target
+    if (st->tools[0].num_points >= 96) break;  // 1.5 x the largest target: more than any case needs
   }
   return tally.counts();
 }
@@ -185,6 +196,10 @@ struct CaseResult {
   std::uint32_t faults = 0;
   double ratio_p50 = 0, ratio_p999 = 0;  // against the baseline named below
   std::string baseline;
+  double ratio_p50_f1 = 0;                            // p50 over the frictionless ~1-point p50 (float32), same run
+  double ratio_p999_floor = 0;                        // p99.9 over the fixed 15 us task's p99.9, same run
+  double us_per_kwork_p50 = 0, us_per_kwork_p99 = 0;  // measured time per 1000 work units, ticks with >= 5000 units
+  bool goal_ratio = true, goal_floor = true, goal_clean = true;
   std::array<double, 4> by_it_share{}, by_it_p50{};  // share of ticks and median time with 0, 1, 2, >= 3 iterations
 };
 
@@ -212,6 +227,8 @@ CaseResult run_case(const Scenario& sc, rt::ContactLaw law, std::size_t warmup, 
   samples.reserve(ticks);
   PointTally tally;
   std::array<std::vector<std::int64_t>, 4> by_it;  // per-tick times by active-set iterations 0, 1, 2, >= 3
+  std::vector<std::int64_t> per_kwork;             // ns per 1000 work units, heavy ticks only (the budget's scale)
+  per_kwork.reserve(ticks);
   for (auto& v : by_it) v.reserve(ticks);
   double sink = 0;
   *rt_info = run_rt(cpu, 80, [&] {
@@ -231,6 +248,8 @@ CaseResult run_case(const Scenario& sc, rt::ContactLaw law, std::size_t warmup, 
       if (k >= warmup) {
         samples.push_back(t1 - t0);
         by_it[static_cast<std::size_t>(std::min(st->iterations, 3))].push_back(t1 - t0);
+        if (st->work >= 5000)
+          per_kwork.push_back(static_cast<std::int64_t>(1e3 * static_cast<double>(t1 - t0) / st->work));
         tally.add(*st);
       }
     }
@@ -239,6 +258,10 @@ CaseResult run_case(const Scenario& sc, rt::ContactLaw law, std::size_t warmup, 
   for (std::size_t i = 0; i < by_it.size(); ++i) {
     r.by_it_share[i] = static_cast<double>(by_it[i].size()) / static_cast<double>(std::max<std::size_t>(1, ticks));
     r.by_it_p50[i] = by_it[i].empty() ? 0 : summarize(std::move(by_it[i])).p50;
+  }
+  if (!per_kwork.empty()) {
+    const Summary w = summarize(std::move(per_kwork));
+    r.us_per_kwork_p50 = 1e-3 * w.p50, r.us_per_kwork_p99 = 1e-3 * w.p99;
   }
   r.law = law;
   r.radius_m = sc.tools[0].radius_m;
@@ -595,10 +618,10 @@ void make_parent(const std::string& path) {
       rc ? stderr : stdout,
       "usage: %s [--scene config/scenes/liver_fine.toml] [--ticks 20000] [--warmup 2000]\n"
       "          [--search-ticks 250] [--jitter-seconds 10] [--rates 1000,4000] [--no-cyclictest]\n"
-      "          [--no-float64] [--load] [--laws frictionless,coulomb,sticky] [--cases 1,4,16] [--csv out.csv]\n"
+      "          [--no-float64] [--load] [--laws frictionless,coulomb,sticky] [--cases 1,4,16,64] [--csv out.csv]\n"
       "          [--json out.json]\n"
       "Part 1: per-tick contact + force + safety compute on the scene's bank with a sliding probe (about\n"
-      "1, 4 and 16 points) and a fixed retractor, for the frictionless, coulomb and sticky laws, and the\n"
+      "1, 4, 16 and 64 points) and a fixed retractor, for the frictionless, coulomb and sticky laws, and the\n"
       "whole Controller::step on a SimRig. Part 2: PeriodicLoop wake-up jitter running the controller\n"
       "next to cyclictest (same priority 80, interval and CPU), optionally under --load on the other core.\n",
       argv0);
@@ -614,7 +637,7 @@ int main(int argc, char** argv) {
   std::vector<double> rates = {1000, 4000};
   bool cyclictest = true, float64 = true, load = false;
   std::string laws = "frictionless,coulomb,sticky";
-  std::string cases_sel = ",1,4,16,";
+  std::string cases_sel = ",1,4,16,64,";
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto value = [&]() -> std::string {
@@ -746,14 +769,14 @@ int main(int argc, char** argv) {
         path.surf.size(), 1e2 * kSpeed_m_s);
     std::fflush(stdout);
 
-    // The search: probe radius x press depth, frictionless, for steady sets of about 1, 4 and 16 points.
+    // The search: probe radius x press depth, frictionless, for steady sets of about 1, 4, 16 and 64 points.
     struct Combo {
       double r = 0, d = 0;
       Counts c;
     };
     std::vector<Combo> combos;
     const std::int64_t ts = now_ns();
-    for (double r_mm : {0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0})
+    for (double r_mm : {0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0, 12.0, 15.0})
       for (double d_mm : {0.25, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0}) {
         if (d_mm > r_mm) continue;
         Scenario s = sc;
@@ -762,11 +785,12 @@ int main(int argc, char** argv) {
         combos.push_back(
             {s.tools[0].radius_m, s.depth_m,
              pilot(s, rt::ContactLaw::kFrictionless, search_ticks, std::min<std::size_t>(50, search_ticks))});
-        if (combos.back().c.probe_max >= 24) break;  // deeper presses only add points: 1.5 x the largest target
+        if (combos.back().c.probe_max >= 96) break;  // deeper presses only add points: 1.5 x the largest target
       }
-    const int targets[3] = {1, 4, 16};
-    Combo chosen[3];
-    for (int t = 0; t < 3; ++t) {
+    constexpr int kTargets = 4;
+    const int targets[kTargets] = {1, 4, 16, 64};
+    Combo chosen[kTargets];
+    for (int t = 0; t < kTargets; ++t) {
       double best = std::numeric_limits<double>::infinity();
       for (const Combo& c : combos) {
         // Close to the target on average, steady (small spread), and never empty.
@@ -777,7 +801,7 @@ int main(int argc, char** argv) {
     }
     std::printf("  search       %zu radius x depth combinations x %zu ticks in %.1f s:\n", combos.size(), search_ticks,
                 1e-9 * static_cast<double>(now_ns() - ts));
-    for (int t = 0; t < 3; ++t)
+    for (int t = 0; t < kTargets; ++t)
       std::printf("    ~%-2d points: probe r %.1f mm, press %.2f mm -> %.2f +- %.2f points (%d..%d), retractor %.1f\n",
                   targets[t], 1e3 * chosen[t].r, 1e3 * chosen[t].d, chosen[t].c.probe_mean, chosen[t].c.probe_sd,
                   chosen[t].c.probe_min, chosen[t].c.probe_max, chosen[t].c.other_mean);
@@ -801,7 +825,7 @@ int main(int argc, char** argv) {
     }
     std::vector<CaseResult> cases;
     for (rt::ContactLaw law : {rt::ContactLaw::kFrictionless, rt::ContactLaw::kCoulomb, rt::ContactLaw::kSticky})
-      for (int t = 0; t < 3; ++t) {
+      for (int t = 0; t < kTargets; ++t) {
         const char* law_name = law == rt::ContactLaw::kFrictionless ? "frictionless"
                                : law == rt::ContactLaw::kCoulomb    ? "coulomb"
                                                                     : "sticky";
@@ -836,6 +860,19 @@ int main(int argc, char** argv) {
           c.baseline = std::string("~1 pt, ") + law_name(c.law);
         }
     }
+    // Issue 14's ratios: against the frictionless ~1-point p50 and the fixed 15 us task's p99.9, both of this run.
+    double f1_p50 = 0;
+    for (const CaseResult& b : cases)
+      if (b.precision == "float32" && b.law == rt::ContactLaw::kFrictionless && b.target == 1) f1_p50 = b.t.p50;
+    const double floor15_p999 = floors.back().s.p999;
+    for (CaseResult& c : cases) {
+      c.ratio_p50_f1 = f1_p50 > 0 ? c.t.p50 / f1_p50 : 0.0;
+      c.ratio_p999_floor = c.t.p999 / floor15_p999;
+      c.goal_ratio = goal_p50_ratio(c.target) == 0 || (f1_p50 > 0 && c.ratio_p50_f1 <= goal_p50_ratio(c.target));
+      c.goal_floor = c.ratio_p999_floor <= kGoalFloorRatio;
+      c.goal_clean = c.counts.cap == 0 && c.counts.not_converged == 0;
+    }
+    auto goal_met = [](const CaseResult& c) { return c.goal_ratio && c.goal_floor && c.goal_clean; };
     RtThreadInfo ctl_info;
     Scenario s1 = sc;
     s1.tools[0].radius_m = chosen[0].r;
@@ -858,23 +895,39 @@ int main(int argc, char** argv) {
           "%6.2f  p99 %6.2f  p99.9 %6.2f  max %7.2f us\n",
           1e-3 * f.target_ns, static_cast<unsigned long long>(f.iters), 1e-3 * f.s.min, 1e-3 * f.s.p50, 1e-3 * f.s.p99,
           1e-3 * f.s.p999, 1e-3 * f.s.max);
-    std::printf("  %-13s %-7s %-8s %5s %5s %15s %4s %5s %5s %4s | %7s %7s %7s %8s %8s | %6s %7s  %s\n", "law", "case",
-                "bank", "r mm", "d mm", "probe pts", "retr", "near", "slots", "iter", "min us", "p50 us", "p99 us",
-                "p99.9 us", "max us", "x p50", "x p99.9", "goal");
+    std::printf("  %-13s %-7s %-8s %5s %5s %15s %4s %5s %5s %4s | %7s %7s %7s %8s %8s | %6s %7s %7s %8s  %s\n", "law",
+                "case", "bank", "r mm", "d mm", "probe pts", "retr", "near", "slots", "iter", "min us", "p50 us",
+                "p99 us", "p99.9 us", "max us", "x p50", "x p99.9", "x f1p50", "x fl15", "goal");
     for (const CaseResult& c : cases) {
       char pts[40];
       std::snprintf(pts, sizeof pts, "%.1f (%d..%d)", c.counts.probe_mean, c.counts.probe_min, c.counts.probe_max);
       std::printf(
-          "  %-13s %-7s %-8s %5.1f %5.2f %15s %4.1f %5.0f %5.1f %4.1f | %7s %7s %7s %8s %8s | %6.2f %7.2f  %s\n",
+          "  %-13s %-7s %-8s %5.1f %5.2f %15s %4.1f %5.0f %5.1f %4.1f | %7s %7s %7s %8s %8s | %6.2f %7.2f %7.2f %8.2f  "
+          "%s\n",
           law_name(c.law), c.name.c_str(), c.precision.c_str(), 1e3 * c.radius_m, 1e3 * c.depth_m, pts,
           c.counts.other_mean, c.counts.near_mean, c.counts.slots_mean, c.counts.iterations_mean, us(c.t.min).c_str(),
           us(c.t.p50).c_str(), us(c.t.p99).c_str(), us(c.t.p999).c_str(), us(c.t.max).c_str(), c.ratio_p50,
-          c.ratio_p999, goal_met(c.t) ? "MET" : "NOT MET");
+          c.ratio_p999, c.ratio_p50_f1, c.ratio_p999_floor, goal_met(c) ? "MET" : "NOT MET");
     }
     std::printf(
         "  (near: near nodes evaluated per pass; slots: distinct constrained nodes; iter: ContactState::iterations, 0 "
         "= one solve)\n");
     std::printf("  (x p50, x p99.9: ratio to the ~1 pt case of the same law; float64 rows: to the float32 row)\n");
+    std::printf(
+        "  (x f1p50: p50 over the frictionless ~1 pt p50, goal <= %.0f at ~16 pt, <= %.0f at ~64; x fl15: p99.9 over "
+        "the fixed 15 us task's p99.9, goal <= %.0f; and no capped or unconverged tick)\n",
+        kGoalRatio16, kGoalRatio64, kGoalFloorRatio);
+    std::printf("  contact work (units; budget %.0f us = %.0f units) and its measured cost, ticks of >= 5000 units:\n",
+                rt::ContactConfig{}.budget_us, rt::ContactConfig{}.budget_us * rt::kWorkPerUs);
+    for (const CaseResult& c : cases)
+      std::printf(
+          "    %-13s %-7s %-8s mean %8.0f  max %8.0f  over budget %llu, slip limited %llu ticks; %s\n", law_name(c.law),
+          c.name.c_str(), c.precision.c_str(), c.counts.work_mean, c.counts.work_max,
+          static_cast<unsigned long long>(c.counts.over_budget), static_cast<unsigned long long>(c.counts.slip_limited),
+          c.us_per_kwork_p50 > 0 ? ("us per 1000 units: p50 " + us(1e3 * c.us_per_kwork_p50) + ", p99 " +
+                                    us(1e3 * c.us_per_kwork_p99) + " (reference " + us(1e6 / rt::kWorkPerUs) + ")")
+                                       .c_str()
+                                 : "no heavy ticks");
     std::printf(
         "  by active-set iterations (share of ticks, median us) for 0 | 1 | 2 | >= 3 flips after the first solve:\n");
     for (const CaseResult& c : cases)
@@ -901,7 +954,9 @@ int main(int argc, char** argv) {
       const Summary& s = ctl.stage[static_cast<std::size_t>(i)];
       std::printf("    %-11s min %7s  p50 %7s  p99 %7s  p99.9 %7s  max %8s us%s\n", rt::stage_name(i),
                   us(s.min).c_str(), us(s.p50).c_str(), us(s.p99).c_str(), us(s.p999).c_str(), us(s.max).c_str(),
-                  i == rt::kStageTotal ? (goal_met(s) ? "  goal MET" : "  goal NOT MET") : "");
+                  i == rt::kStageTotal
+                      ? (s.p999 <= kGoalFloorRatio * floor15_p999 ? "  p99.9 goal MET" : "  p99.9 goal NOT MET")
+                      : "");
     }
     std::fflush(stdout);
 
@@ -974,7 +1029,7 @@ int main(int argc, char** argv) {
           << c.counts.probe_max << "," << num(c.counts.other_mean) << ",";
         srow(c.t);
         o << num(c.ratio_p50) << "," << num(c.ratio_p999) << "," << c.baseline << ","
-          << (goal_met(c.t) ? "true" : "false") << "\n";
+          << (goal_met(c) ? "true" : "false") << "\n";
       }
       for (int i = 0; i < rt::kNumStages; ++i) {
         o << "controller_stage," << rt::stage_name(i) << ",frictionless,float32," << num(1e3 * s1.tools[0].radius_m)
@@ -982,7 +1037,9 @@ int main(int argc, char** argv) {
           << ctl.counts.probe_max << "," << num(ctl.counts.other_mean) << ",";
         srow(ctl.stage[static_cast<std::size_t>(i)]);
         o << ",,,"
-          << (i == rt::kStageTotal ? (goal_met(ctl.stage[static_cast<std::size_t>(i)]) ? "true" : "false") : "")
+          << (i == rt::kStageTotal
+                  ? (ctl.stage[static_cast<std::size_t>(i)].p999 <= kGoalFloorRatio * floor15_p999 ? "true" : "false")
+                  : "")
           << "\n";
       }
       for (const JitterResult& r : jit) {
@@ -1018,7 +1075,10 @@ int main(int argc, char** argv) {
       o << "  \"scene\": {\"name\": " << json_str(scn.name) << ", \"nodes\": " << model.mesh.num_nodes()
         << ", \"candidates\": " << model.candidates.size() << ", \"blocks\": " << built.data.block_node.size()
         << "},\n";
-      o << "  \"goal\": {\"p50_ns\": " << kGoalMedianNs << ", \"p999_ns\": " << kGoalP999Ns << "},\n";
+      o << "  \"goal\": {\"p50_over_frictionless_1pt_16pt\": " << kGoalRatio16
+        << ", \"p50_over_frictionless_1pt_64pt\": " << kGoalRatio64
+        << ", \"p999_over_fixed_15us_p999\": " << kGoalFloorRatio
+        << ", \"cap_ticks\": 0, \"not_converged_ticks\": 0},\n";
       o << "  \"part1_thread\": {\"fifo\": " << (rt_info.fifo ? "true" : "false") << ", \"cpu\": " << cpu
         << ", \"memory_locked\": " << (lock.ok ? "true" : "false") << "},\n";
       o << "  \"clock_overhead\": " << json_summary(overhead) << ",\n  \"machine_floor\": [";
@@ -1035,14 +1095,21 @@ int main(int argc, char** argv) {
           << ", \"max\": " << c.counts.probe_max << "}, \"retractor_points_mean\": " << num(c.counts.other_mean)
           << ", \"time\": " << json_summary(c.t) << ", \"ratio_p50\": " << num(c.ratio_p50)
           << ", \"ratio_p999\": " << num(c.ratio_p999) << ", \"baseline\": " << json_str(c.baseline)
-          << ", \"not_converged_ticks\": " << c.counts.not_converged
-          << ", \"goal_met\": " << (goal_met(c.t) ? "true" : "false") << "}";
+          << ", \"ratio_p50_frictionless_1pt\": " << num(c.ratio_p50_f1)
+          << ", \"ratio_p999_fixed_15us\": " << num(c.ratio_p999_floor) << ", \"cap_ticks\": " << c.counts.cap
+          << ", \"not_converged_ticks\": " << c.counts.not_converged << ", \"ill_conditioned_ticks\": " << c.counts.ill
+          << ", \"truncated_ticks\": " << c.counts.truncated << ", \"over_budget_ticks\": " << c.counts.over_budget
+          << ", \"slip_limited_ticks\": " << c.counts.slip_limited << ", \"work_mean\": " << num(c.counts.work_mean)
+          << ", \"work_max\": " << num(c.counts.work_max) << ", \"us_per_1000_work_p50\": " << num(c.us_per_kwork_p50)
+          << ", \"us_per_1000_work_p99\": " << num(c.us_per_kwork_p99)
+          << ", \"goal_met\": " << (goal_met(c) ? "true" : "false") << "}";
       }
       o << "\n  ],\n  \"controller\": {\"probe_points_mean\": " << num(ctl.counts.probe_mean) << ", \"stages\": {";
       for (int i = 0; i < rt::kNumStages; ++i)
         o << (i ? ", " : "") << "\"" << rt::stage_name(i)
           << "\": " << json_summary(ctl.stage[static_cast<std::size_t>(i)]);
-      o << "}, \"goal_met\": " << (goal_met(ctl.stage[rt::kStageTotal]) ? "true" : "false") << "},\n  \"jitter\": [";
+      o << "}, \"goal_met\": " << (ctl.stage[rt::kStageTotal].p999 <= kGoalFloorRatio * floor15_p999 ? "true" : "false")
+        << "},\n  \"jitter\": [";
       for (std::size_t i = 0; i < jit.size(); ++i) {
         const JitterResult& r = jit[i];
         o << (i ? ",\n    " : "\n    ") << "{\"rate_hz\": " << num(r.rate_hz) << ", \"rt\": " << json_str(r.rt_summary)

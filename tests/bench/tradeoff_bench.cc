@@ -278,7 +278,7 @@ Timed timed_run(const rt::ContactModel& m, const Path& path, const Point& pt, do
       if (k >= warmup) {
         samples.push_back(t1 - t0);
         points += st->num_points;
-        near += st->num_near_nodes;
+        near += st->num_near;
         iters += st->iterations;
         pmax = std::max(pmax, st->num_points);
       }

@@ -12,6 +12,6 @@ th_extremes(slivers "extremes;unit" tensorhap::builder)
 th_extremes(float32 "extremes;unit" tensorhap::builder)
 th_extremes(displacement "extremes;unit" tensorhap::rt_contact tensorhap::builder)
 th_extremes(contact_nodes "extremes;unit" tensorhap::rt_contact tensorhap::builder)
-# contact_nodes checks rt/contact's private dense kernels directly, as tests/unit/contact/dense_test does.
+# contact_nodes checks rt/contact's private inverse directly, as tests/unit/contact/inverse_test does.
 target_include_directories(extremes_contact_nodes_test PRIVATE ${PROJECT_SOURCE_DIR}/rt/contact/src)
 th_extremes(mesh_size "extremes;slow" tensorhap::builder)

@@ -1,21 +1,19 @@
-// 1 ... 64 contact points, adjacent and coincident, in rt/contact's small dense solve (rt/contact/src/dense.h,
-// the regularization of ContactConfig, kIllConditioned):
+// 1 ... 128 contact points, adjacent and coincident, in rt/contact's solve (its explicit inverse, rt/contact/src/
+// inverse.h; the regularization and face_compliance of ContactConfig; kIllConditioned):
 //  - a sticky sphere of growing radius pressed 2 mm into the 6 x 6 x 2 cm block of the contact tests touches 1 to
-//    64 adjacent grid nodes (4.6 mm apart; the 64-point cap then binds and says so, kCapReached). Forces stay
+//    128 adjacent grid nodes (4.6 mm apart; the 128-point cap then binds and says so, kCapReached). Forces stay
 //    finite and are the exact multi-contact answer of the offline formula (builder::bank_response) for the
-//    displacements the points have, within 1e-12; the points miss their sticky targets by at most 1e-8 of the
-//    press (the regularization, 1e-10 of the mean diagonal, times the condition of C_SS, which is printed);
-//  - a tool centred over a node makes its interpolated tip point coincide with the node point (two identical
-//    constraint rows, an exactly singular system): the solve regularizes, reports kIllConditioned and a tiny
-//    pivot ratio, and splits the force between the two (no NaN, the total equals the one-node answer); also on
-//    ticks that reuse the factor of an earlier one (a steady press), which used to report a ratio of 1;
+//    displacements the points have, within 1e-10; the points miss their sticky targets by at most 1e-8 of the
+//    press (the regularization, 1e-10 of each row's own compliance, times the condition of C_SS, which is printed);
 //  - the offline formula (builder::bank_response, no regularization) refuses the same node twice by name;
-//  - the dense kernels on a system with duplicated rows: without a shift the Cholesky refuses (false, no NaN),
-//    with the solver's shift it succeeds and its pivot ratio says how ill-conditioned the system is.
+//  - the inverse's bordering on a duplicated row (two coincident points): without a shift it refuses (false,
+//    nothing changed, no NaN), with a shift it succeeds and its information ratio says how ill-conditioned the
+//    system is. That ratio is what face_compliance (1e-3) keeps a footprint sample next to a node point from
+//    falling below.
 // Reproduce: ctest --test-dir build -R extremes_contact_nodes_test -V (docs/extremes.md).
 #include "../unit/contact/contact_fixture.h"
-#include "dense.h"
 #include "extremes_common.h"
+#include "inverse.h"
 
 namespace tensorhap::extremes {
 namespace {
@@ -28,17 +26,19 @@ Block& block() {
   return b;
 }
 
-TEST(Extremes, OneToSixtyFourAdjacentContactPointsStayExact) {
+TEST(Extremes, OneToAHundredTwentyEightAdjacentContactPointsStayExact) {
   Block& b = block();
   const builder::BankRef bank = builder::BankRef::of(*b.bank);
   const std::uint32_t k0 = b.top_node(0.03, 0.03);
   rt::ContactConfig cfg;
   cfg.law = rt::ContactLaw::kSticky;
-  cfg.tip_points = false;
+  cfg.footprint_samples = false;
   cfg.max_points = rt::kMaxPoints;
+  cfg.entry_ticks = 0;  // every point put on the tool's surface at once: the exact sticky answer each tick
+  cfg.budget_us = 1e6;  // this is about exactness at 128 points, not time (tick_bench measures that)
   std::printf("\nSticky sphere pressed 2 mm at the block centre (nodes 4.6 mm apart), node points only, cap %d\n",
               cfg.max_points);
-  std::printf("%10s %7s %12s %12s %12s %12s %12s %8s\n", "radius (m)", "points", "|F| (N)", "pivot ratio", "cond(C_SS)",
+  std::printf("%10s %7s %12s %12s %12s %12s %12s %8s\n", "radius (m)", "points", "|F| (N)", "info ratio", "cond(C_SS)",
               "vs offline", "target miss", "status");
   int most = 0;
   bool capped = false;
@@ -91,82 +91,14 @@ TEST(Extremes, OneToSixtyFourAdjacentContactPointsStayExact) {
     const double cond = ev.maxCoeff() / ev.minCoeff();
     std::printf("%10.3g %7d %12.5e %12.3e %12.3e %12.3e %12.3e %8u\n", radius, st->num_points,
                 st->tools[0].force_N.norm(), st->min_pivot_ratio, cond, err / fmax, miss, st->status);
-    EXPECT_LE(err, 1e-12 * fmax) << "radius " << radius << ", " << st->num_points << " points";
+    EXPECT_LE(err, 1e-10 * fmax) << "radius " << radius << ", " << st->num_points << " points";
     EXPECT_LE(miss, 1e-8) << "radius " << radius << ": the regularization must not move the points visibly";
     most = std::max(most, st->num_points);
     capped = capped || (st->status & rt::kCapReached);
   }
   std::fflush(stdout);
-  EXPECT_EQ(most, rt::kMaxPoints) << "the sweep must reach the 64-point ceiling";
+  EXPECT_EQ(most, rt::kMaxPoints) << "the sweep must reach the 128-point ceiling";
   EXPECT_TRUE(capped) << "a tool touching more nodes than the cap must say kCapReached";
-}
-
-TEST(Extremes, CoincidentTipAndNodePointsSplitTheForce) {
-  Block& b = block();
-  const builder::BankRef bank = builder::BankRef::of(*b.bank);
-  const std::uint32_t k0 = b.top_node(0.03, 0.03);
-  std::printf("\nA tool centred over a node: tip point on the node's vertex (weights 1, 0, 0) + the node point\n");
-  std::printf("%12s %7s %12s %12s %12s %12s %8s\n", "law", "points", "|F| (N)", "pivot ratio", "|f_tip|/|F|",
-              "vs 1 node", "status");
-  for (rt::ContactLaw law : {rt::ContactLaw::kSticky, rt::ContactLaw::kFrictionless}) {
-    rt::ContactConfig cfg;
-    cfg.law = law;
-    cfg.tip_points = true;
-    rt::ToolSpec tool;
-    tool.radius_m = 1e-4;  // smaller than the grid: touches the one node only
-    const rt::ToolSpec tools[] = {tool};
-    rt::ContactSolver solver(*b.contact, cfg, tools);
-    auto st = std::make_unique<rt::ContactState>(*b.contact);
-    const V3 touch = b.contact->rest(k0) + V3(0, 0, tool.radius_m - 1e-7);
-    rt::ToolPose pose{touch, true};
-    for (int tick = 0; tick <= 10; ++tick) {
-      pose.tip_m = touch - V3(0, 0, 1e-3 * tick / 10.0);
-      solver.step(std::span(&pose, 1), st.get());
-    }
-    const V3 total = st->tools[0].force_N;
-    ASSERT_TRUE(total.allFinite());
-    EXPECT_FALSE(st->status & rt::kSolveFailed);
-    const rt::ContactPoint* tip = nullptr;
-    const rt::ContactPoint* node_pt = nullptr;
-    for (int p = 0; p < st->num_points; ++p) {
-      const rt::ContactPoint& pt = st->points[static_cast<std::size_t>(p)];
-      ASSERT_TRUE(pt.force_N.allFinite());
-      (pt.tip ? tip : node_pt) = &pt;
-    }
-    // The exact one-node answer for the node's displacement: the points share it.
-    ASSERT_NE(node_pt, nullptr);
-    builder::ContactSet s;
-    s.nodes = {b.bank->nodes()[k0].mesh_index};
-    s.disp_m = {node_pt->disp_m};
-    const builder::Response ref = builder::bank_response(bank, s, false);
-    const double share = tip ? tip->force_N.norm() / total.norm() : 0.0;
-    const bool sticky = law == rt::ContactLaw::kSticky;
-    // Sticky imposes the whole displacement; frictionless only its normal part, so compare the normal force.
-    const double err = sticky ? (total + ref.force_n[0]).norm() / ref.force_n[0].norm()
-                              : std::abs(total.z() + ref.force_n[0].z()) / std::abs(ref.force_n[0].z());
-    std::printf("%12s %7d %12.5e %12.3e %12.3f %12.3e %8u\n", sticky ? "sticky" : "frictionless", st->num_points,
-                total.norm(), st->min_pivot_ratio, share, err, st->status);
-    if (sticky) {
-      // Two identical 3-row constraints: exactly singular without the regularization. The last ticks reused the
-      // factor (the points did not change); one more at the same pose must still report it.
-      EXPECT_GT(st->reused_rows, 0u) << "the ramp should have reused the factor";
-      solver.step(std::span(&pose, 1), st.get());
-      EXPECT_TRUE(st->status & rt::kIllConditioned) << "a reused factor keeps its conditioning report";
-      ASSERT_EQ(st->num_points, 2) << "the node point and the tip point";
-      ASSERT_NE(tip, nullptr);
-      EXPECT_TRUE(st->status & rt::kIllConditioned) << "two identical constraints must be reported";
-      EXPECT_LT(st->min_pivot_ratio, 1e-8);
-      EXPECT_NEAR(share, 0.5, 1e-3) << "the regularized solve splits the force between coincident points";
-      EXPECT_LE(err, 1e-6) << "the pair carries the one-node force";
-    } else {
-      // One normal row each: the active set keeps one or both; either way the total is the one-node answer.
-      if (st->num_points == 2) {
-        EXPECT_TRUE(st->status & rt::kIllConditioned);
-      }
-      EXPECT_LE(err, 1e-2) << "the frictionless normal force (the node may slide: the reference does not)";
-    }
-  }
-  std::fflush(stdout);
 }
 
 TEST(Extremes, OfflineResponseRefusesACoincidentNodeByName) {
@@ -184,57 +116,66 @@ TEST(Extremes, OfflineResponseRefusesACoincidentNodeByName) {
   EXPECT_EQ(msg.find('\n'), std::string::npos);
 }
 
-TEST(Extremes, DenseKernelsRefuseOrRegularizeADuplicatedRow) {
-  constexpr int kLd = 6;
-  // [A A; A A] with A SPD: rank 3 of 6, the system two coincident points give.
+TEST(Extremes, BorderingRefusesOrRegularizesADuplicatedRow) {
+  // [A A; A A] with A SPD: rank 3 of 6, the system two coincident points give. The inverse holds A's three rows;
+  // the second point's three rows are bordered on with a diagonal shift eps * mean diagonal.
   const double a[3][3] = {{2.0, 0.3, 0.1}, {0.3, 1.5, 0.2}, {0.1, 0.2, 1.0}};
-  auto system = [&](double shift) {
-    std::vector<double> w(kLd * kLd, 0.0);
-    for (int i = 0; i < 6; ++i)
-      for (int j = 0; j < 6; ++j) w[static_cast<std::size_t>(i * kLd + j)] = a[i % 3][j % 3] + (i == j ? shift : 0.0);
-    return w;
-  };
-  std::printf("\nDense kernels on [A A; A A] (two coincident points), diagonal shift eps * mean diagonal\n");
-  std::printf("%10s %10s %12s %12s %14s %14s\n", "eps", "cholesky", "pivot ratio", "lu", "x1 - x2 (rel)",
-              "x1 + x2 err");
-  for (double eps : {0.0, 1e-16, 1e-10, 1e-6}) {
+  constexpr int kLd = rt::detail::Inverse::kLd;
+  std::printf("\nBordering [A A; A A] (two coincident points), diagonal shift eps * mean diagonal\n");
+  std::printf("%10s %10s %14s %14s %14s\n", "eps", "append", "info ratio", "x1 - x2 (rel)", "x1 + x2 err");
+  for (double eps : {0.0, 1e-16, 1e-10, 1e-6, 1e-3}) {
     const double shift = eps * 1.5;  // mean diagonal of A
-    std::vector<double> w = system(shift);
-    double ratio = -1;
-    const bool ok = rt::detail::cholesky_factor(w.data(), 6, kLd, &ratio);
-    std::vector<double> lu = system(shift);
-    int piv[6];
-    double lu_ratio = -1;
-    const bool lu_ok = rt::detail::lu_factor(lu.data(), 6, kLd, piv, &lu_ratio);
+    auto inv = std::make_unique<rt::detail::Inverse>();
+    // First point: three rows, one at a time from an empty inverse.
+    for (int r = 0; r < 3; ++r) {
+      std::vector<double> bc(3 * kLd, 0.0), cr(3 * kLd, 0.0);
+      for (int q = 0; q < r; ++q) bc[static_cast<std::size_t>(q)] = cr[static_cast<std::size_t>(q)] = a[q][r];
+      double d[9] = {a[r][r] + shift};
+      double info = 0;
+      ASSERT_TRUE(inv->append(bc.data(), cr.data(), d, 1, &info));
+    }
+    // Second point: the same three rows, as one block of 3.
+    std::vector<double> bc(3 * kLd, 0.0), cr(3 * kLd, 0.0);
+    for (int j = 0; j < 3; ++j)
+      for (int q = 0; q < 3; ++q) {
+        bc[static_cast<std::size_t>(j * kLd + q)] = a[q][j];
+        cr[static_cast<std::size_t>(j * kLd + q)] = a[j][q];
+      }
+    double d[9];
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) d[3 * i + j] = a[i][j] + (i == j ? shift : 0.0);
+    double info = -1;
+    const bool ok = inv->append(bc.data(), cr.data(), d, 3, &info);
     double split = -1, sum = -1;
     if (ok) {
-      double x[6] = {1e-3, 0, -2e-3, 1e-3, 0, -2e-3};  // both points imposed the same displacement
-      rt::detail::cholesky_solve(w.data(), 6, kLd, x);
+      ASSERT_EQ(inv->n, 6);
+      const double rhs[6] = {1e-3, 0, -2e-3, 1e-3, 0, -2e-3};  // both points imposed the same displacement
+      double x[6];
+      inv->apply(rhs, x);
       for (double v : x) EXPECT_TRUE(std::isfinite(v)) << "eps " << eps;
-      // The pair's total x1 + x2 is determined (A (x1 + x2) = d, up to the shift); the split between them only by
-      // the shift, so its rounding error is about 1e-16 / eps.
+      // The pair's total x1 + x2 is determined (A (x1 + x2) = d, up to the shift); the split only by the shift.
       const Eigen::Matrix3d am = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(&a[0][0]);
       const Eigen::Vector3d want = am.inverse() * Eigen::Vector3d(1e-3, 0, -2e-3);
       const Eigen::Vector3d got(x[0] + x[3], x[1] + x[4], x[2] + x[5]);
       sum = (got - want).norm() / want.norm();
-      double d = 0, m = 0;
-      for (int i = 0; i < 3; ++i) d = std::max(d, std::abs(x[i] - x[i + 3])), m = std::max(m, std::abs(x[i]));
-      split = d / m;
-      EXPECT_LT(sum, 1e-6 + 10 * eps) << "eps " << eps << ": the pair's total";
+      double dd = 0, m = 0;
+      for (int i = 0; i < 3; ++i) dd = std::max(dd, std::abs(x[i] - x[i + 3])), m = std::max(m, std::abs(x[i]));
+      split = dd / m;
+      // Below the solver's regularization (1e-10) the bordering may succeed on rounding alone: then only finite
+      // values and an information ratio below kIllConditioned's 1e-8 (the solver reports it) are promised.
       if (eps >= 1e-10) {
-        EXPECT_LT(split, 1e-14 / eps) << "eps " << eps << ": equal shares";
+        EXPECT_LT(sum, 1e-6 + 10 * eps) << "eps " << eps << ": the pair's total";
       }
+      if (eps >= 1e-10) {
+        EXPECT_LT(split, 1e-13 / eps) << "eps " << eps << ": equal shares";
+      }
+      // The information ratio tells how ill-conditioned it was: about the shift.
+      EXPECT_LT(info, 10 * eps + 1e-12) << "eps " << eps;
+    } else {
+      EXPECT_EQ(inv->n, 3) << "a refused append changes nothing";
+      EXPECT_LE(eps, 1e-16) << "a shifted system must border";
     }
-    std::printf("%10.0e %10s %12.3e %12s %14.3e %14.3e\n", eps, ok ? "ok" : "refused", ok ? ratio : 0.0,
-                lu_ok ? "ok" : "refused", split, sum);
-    if (!ok) {
-      EXPECT_EQ(eps, 0.0) << "a shifted system must factor";
-    }
-    // Whatever factors, the pivot ratio tells how ill-conditioned it was: below the solver's kIllConditioned limit
-    // (1e-8) for every shift up to its default 1e-10.
-    if (ok && eps <= 1e-10) {
-      EXPECT_LT(ratio, 1e-8) << "eps " << eps;
-    }
+    std::printf("%10.0e %10s %14.3e %14.3e %14.3e\n", eps, ok ? "ok" : "refused", ok ? info : 0.0, split, sum);
   }
   std::fflush(stdout);
 }

@@ -171,7 +171,7 @@ int run(int argc, char** argv) {
   const daemon::SceneTools scene_tools = daemon::load_scene_tools(scene_path);
   const bank::Bank bank = bank::Bank::open(bank_path, /*populate=*/false);
   const rt::ContactModel model(bank);
-  const std::vector<rt::ToolSpec> specs = daemon::tool_specs(scene_tools);
+  const std::vector<rt::ToolSpec> specs = daemon::tool_specs(scene_tools, cfg);
   const rt::ControllerConfig cc = daemon::controller_config(cfg, scene_tools);
   const rt::ContactSolver solver(model, cfg.contact, specs);
   const std::unique_ptr<rt::Device> device = rt::make_device(cfg.device);

@@ -3,7 +3,9 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <map>
 #include <stdexcept>
+#include <utility>
 
 #include "tensorhap/bank/bvh.h"
 
@@ -25,6 +27,10 @@ ContactModel::ContactModel(const bank::Bank& bank) : bank_(bank) {
   tri_center_.resize(tris.size());
   tri_radius_.resize(tris.size());
   local_edge_.assign(nodes.size(), 0.0);
+  tri_size_.assign(tris.size(), 0.0);
+  neighbor_.assign(3 * tris.size(), -1);
+  // Each edge's triangles (with the edge's index in each); two of them are neighbours.
+  std::map<std::pair<std::uint32_t, std::uint32_t>, std::vector<std::pair<std::uint32_t, int>>> edges;
   for (std::size_t t = 0; t < tris.size(); ++t) {
     const Eigen::Vector3d& a = rest_[tris[t].v[0]];
     const Eigen::Vector3d& b = rest_[tris[t].v[1]];
@@ -37,10 +43,17 @@ ContactModel::ContactModel(const bank::Bank& bank) : bank_(bank) {
     for (int i = 0; i < 3; ++i) {
       const std::uint32_t v = tris[t].v[i], w = tris[t].v[(i + 1) % 3];
       const double e = (rest_[v] - rest_[w]).norm();
+      tri_size_[t] = std::max(tri_size_[t], e);
       for (std::uint32_t x : {v, w})
         if (e > 0 && (local_edge_[x] == 0 || e < local_edge_[x])) local_edge_[x] = e;
+      edges[{std::min(v, w), std::max(v, w)}].emplace_back(static_cast<std::uint32_t>(t), i);
     }
   }
+  for (const auto& [edge, ts] : edges)
+    if (ts.size() == 2)
+      for (int k = 0; k < 2; ++k)
+        neighbor_[3 * static_cast<std::size_t>(ts[k].first) + static_cast<std::size_t>(ts[k].second)] =
+            static_cast<std::int32_t>(ts[1 - k].first);
 }
 
 bool ContactModel::block(std::uint32_t k, std::uint32_t c, Eigen::Matrix3d* out) const noexcept {

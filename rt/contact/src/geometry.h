@@ -1,9 +1,12 @@
-// Closest-point queries for the contact solver (after Ericson, "Real-Time Collision Detection", ch. 5). Private.
+// Closest-point queries for the contact solver (after Ericson, "Real-Time Collision Detection", ch. 5) and the
+// tool's core. Private to rt/contact; every function RT-safe.
 #pragma once
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace tensorhap::rt::detail {
 
@@ -92,7 +95,9 @@ inline double closest_segment_triangle(const V3& a, const V3& b, const V3* tri, 
       const V3 x = a + (da / (da - db)) * (b - a);
       double w[3];
       const V3 y = closest_on_triangle(x, tri[0], tri[1], tri[2], w);
-      if ((y - x).squaredNorm() <= 1e-24 * (1 + n.squaredNorm())) {
+      // Off the triangle by no more than the crossing's rounding (relative to the sizes involved): it crosses.
+      const double scale2 = (tri[1] - tri[0]).squaredNorm() + (tri[2] - tri[0]).squaredNorm() + (b - a).squaredNorm();
+      if ((y - x).squaredNorm() <= 1e-18 * scale2) {
         *q_seg = x;
         std::copy(w, w + 3, bary);
         return 0;
@@ -125,6 +130,84 @@ inline double closest_segment_triangle(const V3& a, const V3& b, const V3* tri, 
     }
   }
   return best;
+}
+
+/// A tool's core: the segment [a, b] (a == b: a sphere) and the radius around it.
+struct Core {
+  V3 a = V3::Zero(), b = V3::Zero();  // the tool's core segment (a == b: sphere)
+  double r = 0;
+  V3 d = V3::Zero();  // b - a
+  double inv_dd = 0;  // 1 / |b - a|^2, 0 for a sphere
+  /// Squared distance from x to the core segment (the hot test of the near-node loops: kept inline).
+  double dist2(const V3& x) const noexcept {
+    const V3 ax = x - a;
+    const double t = std::clamp(ax.dot(d) * inv_dd, 0.0, 1.0);
+    return (ax - t * d).squaredNorm();
+  }
+  /// The closest core point to x, and its parameter along the segment (m from a).
+  V3 closest(const V3& x, double* s_m = nullptr) const noexcept {
+    const double t = std::clamp((x - a).dot(d) * inv_dd, 0.0, 1.0);
+    if (s_m) *s_m = t * std::sqrt(d.squaredNorm());
+    return a + t * d;
+  }
+};
+
+/// The core of a tool of radius r whose tip is at `tip`, shaft (length_m along axis) if it is a capsule.
+inline Core make_core(const V3& tip, double r, double length_m, const V3& axis) noexcept {
+  Core c;
+  c.a = c.b = tip;
+  c.r = r;
+  if (length_m > 0) {
+    c.b = tip + length_m * axis;
+    c.d = c.b - c.a;
+    c.inv_dd = 1 / c.d.squaredNorm();
+  }
+  return c;
+}
+
+/// How far point x must move along the unit direction d to leave the tool on the far side (> 0: x is inside the
+/// tool's shadow along d and this deep; the line x + t d leaves the tool at t = the result). -infinity when the
+/// line misses the tool. Exact for a capsule: the latest exit of the line from its two end spheres and its cylinder.
+inline double exit_along(const Core& c, const V3& x, const V3& d) noexcept {
+  double best = -std::numeric_limits<double>::infinity();
+  auto sphere = [&](const V3& p) {
+    const V3 m = x - p;
+    const double b = m.dot(d), cc = m.squaredNorm() - c.r * c.r, disc = b * b - cc;
+    if (disc >= 0) best = std::max(best, -b + std::sqrt(disc));
+  };
+  sphere(c.a);
+  if (c.inv_dd == 0) return best;
+  sphere(c.b);
+  // The cylinder of axis u through a: |(x + t d - a) x u| = r.
+  const V3 u = c.d * std::sqrt(c.inv_dd);
+  const V3 m = x - c.a;
+  const V3 dp = d - d.dot(u) * u, mp = m - m.dot(u) * u;
+  const double A = dp.squaredNorm(), B = mp.dot(dp), C = mp.squaredNorm() - c.r * c.r;
+  if (A > 1e-300) {
+    const double disc = B * B - A * C;
+    if (disc >= 0) {
+      const double t = (-B + std::sqrt(disc)) / A;
+      const double s = (m + t * d).dot(u);
+      if (s >= 0 && s * s <= c.d.squaredNorm()) best = std::max(best, t);
+    }
+  }
+  return best;
+}
+
+/// Where the tool surface is relative to surface point x with outward organ normal `out`: `n` is the direction the
+/// tool pushes the organ (from the core towards x; -out when the core has passed x's tangent plane), `depth` how far
+/// x is inside the tool along n (> 0: inside), q the closest core point.
+inline void probe(const Core& c, const V3& x, const V3& out, V3* n, double* depth, V3* q) noexcept {
+  *q = c.closest(x);
+  const V3 dx = x - *q;
+  const double dist = dx.norm();
+  if (dist > 1e-9 * c.r && dx.dot(out) < 0) {
+    *n = dx / dist;
+    *depth = c.r - dist;
+  } else {
+    *n = -out;
+    *depth = c.r + dx.dot(out);
+  }
 }
 
 }  // namespace tensorhap::rt::detail

@@ -206,8 +206,13 @@ DeviceConfig default_phantom_config() {
   c.transmission.direction = Vec3::Ones();
   c.limits.q_min = Vec3(-1.0, -0.35, -0.8);
   c.limits.q_max = Vec3(1.0, 1.2, 1.1);
+  // Below the Premium 1.5's rated 3.5 N/mm, and two thirds of what the simulated arm's joint friction keeps
+  // passive at 1 kHz (2 f_c / encoder step = 3000 N/m at the handle; Abbott & Okamura 2005).
+  c.max_stiffness_N_per_m = 2000.0;
   return c;
 }
+
+double max_stiffness_ceiling(DeviceKind kind) noexcept { return kind == DeviceKind::kPhantom ? 3500.0 : 2000.0; }
 
 DeviceConfig default_gantry_config() {
   DeviceConfig c;
@@ -217,6 +222,7 @@ DeviceConfig default_gantry_config() {
   c.transmission.gear_ratio = Vec3::Ones();
   c.limits.q_min = Vec3::Constant(-20.0);  // +-0.1 m at 5 mm
   c.limits.q_max = Vec3::Constant(20.0);
+  c.max_stiffness_N_per_m = 400.0;  // the closed-loop tests' gantry: half its Colgate bound 2 b / T at 1 kHz
   return c;
 }
 

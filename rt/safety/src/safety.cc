@@ -96,6 +96,8 @@ void SafetyConfig::validate() const {
   }
   require_positive("passivity.max_damping_Ns_per_m", passivity.max_damping_Ns_per_m);
   require_positive("passivity.min_speed_m_s", passivity.min_speed_m_s);
+  if (!(passivity.device_friction_N >= 0.0) || !std::isfinite(passivity.device_friction_N))
+    fail("passivity.device_friction_N must be finite and >= 0, got " + num(passivity.device_friction_N));
   if (rig_timeout_ticks == 0) fail("rig_timeout_ticks must be > 0, got 0");
 }
 
@@ -169,7 +171,11 @@ Vec3 Safety::filter_force(std::uint64_t tick, double dt_s, const Vec3& f_device_
   if (config_.passivity.enabled) {
     double& e_obs = stats_.passivity_energy_J;
     // Observer: exact work of last tick's held output over the displacement since (power into the environment > 0).
-    if (po_have_prev_) e_obs -= po_f_prev_.dot(x_device_m - po_x_prev_);
+    if (po_have_prev_) {
+      const Vec3 dx = x_device_m - po_x_prev_;
+      e_obs -= po_f_prev_.dot(dx);
+      e_obs += config_.passivity.device_friction_N * dx.norm();  // what the device's own friction dissipated
+    }
     const double e_next = e_obs - f.dot(v_device_m_s) * dt_s;
     const double v2 = v_device_m_s.squaredNorm();
     const double vmin = config_.passivity.min_speed_m_s;

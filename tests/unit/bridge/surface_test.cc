@@ -33,7 +33,7 @@ struct Press {
         s(std::make_unique<rt::ContactState>(*b.contact)) {
     const rt::ToolPose poses[] = {{V3(0.0312, 0.0291, rt::testing::kLz + 0.006 - depth_m), true},
                                   {V3(0.012, 0.047, rt::testing::kLz + 0.003 - 0.5 * depth_m), true}};
-    for (int i = 0; i < 3; ++i) solver.step(poses, s.get());
+    for (int i = 0; i < 40; ++i) solver.step(poses, s.get());  // past the entry layer (entry_ticks, 16)
   }
 };
 

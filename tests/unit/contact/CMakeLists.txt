@@ -4,5 +4,9 @@ foreach(t IN LISTS tests)
   get_filename_component(n ${t} NAME_WE)
   th_test(contact_${n} SOURCES ${t} LIBS tensorhap::rt_contact tensorhap::builder)
 endforeach()
-# dense_test checks the private small dense solves of rt/contact/src directly.
-target_include_directories(contact_dense_test PRIVATE ${PROJECT_SOURCE_DIR}/rt/contact/src)
+# The units of rt/contact/src (kernels, inverse, blocks, broad phase, tip) are tested directly through its private
+# headers, each in its own binary.
+foreach(t IN LISTS tests)
+  get_filename_component(n ${t} NAME_WE)
+  target_include_directories(contact_${n} PRIVATE ${PROJECT_SOURCE_DIR}/rt/contact/src)
+endforeach()

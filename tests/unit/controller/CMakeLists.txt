@@ -20,5 +20,5 @@ target_include_directories(controller_no_alloc_test PRIVATE
   ${PROJECT_SOURCE_DIR}/rt/contact/include ${PROJECT_SOURCE_DIR}/rt/controller/include
   ${PROJECT_SOURCE_DIR}/rt/loop/include ${PROJECT_SOURCE_DIR}/drivers/sim/include)
 target_compile_definitions(controller_no_alloc_test PRIVATE EIGEN_RUNTIME_NO_MALLOC)
-target_compile_options(controller_no_alloc_test PRIVATE -UNDEBUG)
+target_compile_options(controller_no_alloc_test PRIVATE -UNDEBUG ${TENSORHAP_SIMD_FLAGS})
 add_dependencies(controller_no_alloc_test tensorhap-build)

@@ -90,7 +90,7 @@ TEST(ClosedLoop, HeldPressRendersTheBankForceOnTheLiver) {
   cc.t_scene_device_m = cm.rest(top) + V3(0, 0, 0.02);
   ContactConfig contact;
   contact.law = ContactLaw::kSticky;
-  contact.tip_points = false;
+  contact.footprint_samples = false;
   ToolSpec probe;
   probe.radius_m = 0.001;
   drivers::SimRigConfig sim = drivers::default_sim_config(DeviceKind::kPhantom);
@@ -263,7 +263,9 @@ TEST(ClosedLoop, ClampsAndSlewLimitsHoldUnderAStep) {
   SafetyConfig safety = safety_for(DeviceKind::kGantry);
   safety.max_force_N = 2.0;
   safety.max_motor_torque_Nm = V3::Constant(0.012);
-  safety.max_torque_rate_Nm_per_s = V3::Constant(2.0);
+  // The virtual coupling (the gantry's 400 N/m) bounds how fast the model force rises under the ram (~100 N/s,
+  // 0.5 N m/s at the 5 mm capstan): a slew limit below that must engage.
+  safety.max_torque_rate_Nm_per_s = V3::Constant(0.2);
   safety.passivity.enabled = false;
   auto loop = pr.make(sim, safety);
   V3 prev = V3::Zero();
@@ -276,7 +278,7 @@ TEST(ClosedLoop, ClampsAndSlewLimitsHoldUnderAStep) {
     peak_model = std::max(peak_model, V3(o.f_model_N[0], o.f_model_N[1], o.f_model_N[2]).norm());
     EXPECT_LE(f_out.norm(), 2.0 + 1e-12);
     EXPECT_LE(tau.cwiseAbs().maxCoeff(), 0.012 + 1e-12);
-    EXPECT_LE((tau - prev).cwiseAbs().maxCoeff(), 2.0 * 1e-3 + 1e-12);
+    EXPECT_LE((tau - prev).cwiseAbs().maxCoeff(), 0.2 * 1e-3 + 1e-12);
     prev = tau;
   }
   EXPECT_GT(peak_model, 2.0) << "the step really exceeded the force limit";

@@ -100,7 +100,7 @@ mu = 0.5
 max_points = 16
 max_iterations = 8
 regularization = 1e-9
-tip_points = false
+footprint_samples = false
 
 [rig]
 kind = "sim"
@@ -177,7 +177,7 @@ TEST(RigConfig, EveryKeyRoundTrips) {
   EXPECT_EQ(c.contact.max_points, 16);
   EXPECT_EQ(c.contact.max_iterations, 8);
   EXPECT_EQ(c.contact.regularization, 1e-9);
-  EXPECT_FALSE(c.contact.tip_points);
+  EXPECT_FALSE(c.contact.footprint_samples);
 
   EXPECT_EQ(c.rig_kind, "sim");
   const drivers::SimRigConfig& s = c.sim;
@@ -304,7 +304,8 @@ TEST(RigConfigErrors, ExactMessages) {
             f + ":2: rig.sim.q0_rad[1]: got nan (expected a finite number)");
   EXPECT_EQ(rig_error("[telemetry]\ncapacity = 1000\n"),
             f + ":2: telemetry.capacity: got 1000 (expected a power of two, 1..16777216)");
-  EXPECT_EQ(rig_error("[contact]\nmax_points = 0\n"), f + ":2: contact.max_points must be in 1..64, got 0");
+  EXPECT_EQ(rig_error("[contact]\nmax_points = -1\n"),
+            f + ":2: contact.max_points must be in 0..128 (0: sized from the scene), got -1");
 }
 
 TEST(RigConfigErrors, EverySectionNamesFileLineAndKey) {
@@ -496,7 +497,7 @@ TEST(SceneTools, ToolsAreParsedInOrderAndTheRestIsIgnored) {
   const rt::ControllerConfig cc = controller_config(rig, t);
   expect_vec(cc.t_scene_device_m, 0, 0, 0.1);
   EXPECT_EQ(cc.mounts[1].kind, rt::ToolMount::Kind::kFixed);
-  EXPECT_EQ(tool_specs(t).size(), 3u);
+  EXPECT_EQ(tool_specs(t, RigConfig{}).size(), 3u);
 }
 
 TEST(SceneToolsErrors, SceneWithoutToolsIsRejected) {

@@ -40,7 +40,7 @@ TEST(SimScenario, TheShippedRigPressesTheLiverAboutOneCentimetreAndLetsGo) {
 
   const auto device = rt::make_device(rig.device);
   drivers::SimRig sim(*device, rig.sim);
-  const std::vector<rt::ToolSpec> specs = tool_specs(tools);
+  const std::vector<rt::ToolSpec> specs = tool_specs(tools, rig);
   const rt::ContactSolver solver(cm, rig.contact, specs);
   const rt::Controller controller(*device, sim, solver, controller_config(rig, tools), &fake_clock);
   auto state = std::make_unique<rt::ControllerState>(cm, rig.safety);

@@ -27,6 +27,13 @@ class ContactModel {
   std::int32_t candidate(std::uint32_t k) const noexcept { return bank_.nodes()[k].candidate; }
   std::uint32_t stored_of_candidate(std::uint32_t c) const noexcept { return bank_.candidates()[c].stored_index; }
   const bank::Triangle& triangle(std::uint32_t t) const noexcept { return bank_.triangles()[t]; }
+  /// The triangle across edge e (from vertex e to vertex (e + 1) % 3) of triangle t, or -1 on a boundary edge (or
+  /// an edge shared by more than two triangles).
+  std::int32_t neighbor(std::uint32_t t, int e) const noexcept {
+    return neighbor_[3 * static_cast<std::size_t>(t) + static_cast<std::size_t>(e)];
+  }
+  /// Longest rest edge of triangle t (m).
+  double triangle_size(std::uint32_t t) const noexcept { return tri_size_[t]; }
   /// Outward unit normal of triangle t at rest.
   const Eigen::Vector3d& triangle_normal(std::uint32_t t) const noexcept { return tri_normal_[t]; }
   /// Bounding sphere of triangle t at rest (centroid and the distance to its farthest vertex), for quick culls.
@@ -50,7 +57,8 @@ class ContactModel {
  private:
   const bank::Bank& bank_;
   std::vector<Eigen::Vector3d> rest_, normal_, tri_normal_, tri_center_;
-  std::vector<double> tri_radius_, local_edge_;
+  std::vector<double> tri_radius_, local_edge_, tri_size_;
+  std::vector<std::int32_t> neighbor_;
 };
 
 }  // namespace tensorhap::rt

@@ -75,7 +75,7 @@ struct TickSample {
 /// bank without the solver's state: every stored node that carries force, with the force on it (the sum over the
 /// points that involve the node of w * force_N; scene frame, N, what the tools apply to the organ). Then
 /// u_k = sum_j C(k, node_j) force_j, the same as ContactSolver::displacement. It is too big for the per-tick ring
-/// (2.1 kB), so the daemon publishes it as a snapshot only, in a second telemetry segment (docs/bridge.md).
+/// (3.8 kB), so the daemon publishes it as a snapshot only, in a second telemetry segment (docs/bridge.md).
 struct ContactSample {
   std::uint64_t tick = 0;
   std::int32_t num_nodes = 0;
@@ -84,7 +84,7 @@ struct ContactSample {
   double force_N[kMaxSlots][3] = {};
 };
 
-static_assert(sizeof(ContactSample) == 2144, "docs/bridge.md quotes the size copied per tick");
+static_assert(sizeof(ContactSample) == 3824, "docs/bridge.md quotes the size copied per tick");
 
 /// Fills `out` from the contact solver's last step (tick and bank checksum are the caller's). Uses the points' slot
 /// indices to merge the forces per node, so it is O(points). RT-safe: noexcept, no allocation.

@@ -49,7 +49,15 @@ struct DeviceConfig {
   PhantomParams phantom;
   Transmission transmission;
   JointLimits limits;
+  /// The stiffest the device renders stably at the handle (N/m, CHAI3D's "maximum linear stiffness"): the virtual
+  /// coupling between the handle and the tool in the scene (rt::ToolSpec::coupling_N_per_m). Kind defaults:
+  /// default_phantom_config(), default_gantry_config().
+  double max_stiffness_N_per_m = 2000.0;
 };
+
+/// The hard ceiling of DeviceConfig::max_stiffness_N_per_m per device kind (N/m): a Phantom Premium 1.5's rated
+/// 3.5 N/mm; the gantry's is its capstans' (docs/config.md).
+double max_stiffness_ceiling(DeviceKind kind) noexcept;
 
 /// Kinematics + transmission of one device. The model is const; all methods below are noexcept, allocation-free
 /// and lock-free (RT-safe). NaN in gives NaN (or false) out, never a crash.

@@ -52,6 +52,11 @@ struct PassivityConfig {
   bool enabled = true;
   double max_damping_Ns_per_m = 50.0;  ///< cap on the controller's variable damper alpha
   double min_speed_m_s = 1e-4;         ///< below this handle speed the controller adds no damping (alpha = E/|v|^2)
+  /// The device's own Coulomb friction at the handle, a lower bound over its workspace (N): the observer counts the
+  /// f |dx| it dissipates. A sampled spring generates 1/2 K |dx|^2 a tick (zero-order hold), which that friction
+  /// takes out while |dx| < 2 f / K (Abbott & Okamura 2005); without the credit the observer calls an elastic release
+  /// active as it ends and the controller's damper, fed a noisy velocity, buzzes. 0: no credit.
+  double device_friction_N = 0.0;
 };
 
 struct SafetyConfig {
